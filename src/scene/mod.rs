@@ -1,0 +1,3 @@
+//! Readers for model files: the RON DSL and the CSG subset of OpenSCAD.
+
+pub mod scad;

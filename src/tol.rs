@@ -1,0 +1,77 @@
+//! The tolerance policy: every epsilon of the kernel is named here, once,
+//! with its reason and its scale.
+//!
+//! Geometry is exact in f64 up to rounding. Rounding errors scale with the
+//! magnitudes involved, so the tolerances do too:
+//!
+//! * [`Tolerance::linear`] is the model tolerance, a length. Span ends closer
+//!   than it are fused, spans shorter than it are dropped, and a point within
+//!   it of the boundary classifies as `on`. It is the larger of
+//!   [`REL_MODEL`] times the model's size (the diagonal of its bounding box)
+//!   and [`COORD_ULPS`] units in the last place of the model's largest
+//!   coordinate, so that a model far from the origin keeps a tolerance above
+//!   the rounding noise of its own coordinates.
+//! * [`Tolerance::for_ray`] widens it for a ray whose origin lies far from the
+//!   model, whose t values then carry rounding noise proportional to their size.
+
+use glam::DVec3;
+
+use crate::aabb::Aabb;
+
+/// Model tolerance relative to the model's size (its bounding-box diagonal).
+///
+/// Reason: the quadric and slab solvers lose a few ulps, transforms a few
+/// more; 1e-9 of the model size is ~10⁷ ulps, far above that noise and far
+/// below any feature a user models (a shell 1e-6 of the size thick survives).
+pub const REL_MODEL: f64 = 1e-9;
+
+/// Model tolerance floor in ulps of the largest coordinate.
+///
+/// Reason: a model translated far from the origin cannot place its surfaces
+/// more precisely than its coordinates' ulp; rounding in a transform and a
+/// solve costs a few dozen ulps at most, so 64 ulps keeps fused what is
+/// coincident.
+pub const COORD_ULPS: f64 = 64.0;
+
+/// A matrix is singular when `|det|` is at most this fraction of the product
+/// of its column lengths (a 10⁻¹² sliver of the unit cube). Reason: the
+/// inverse of such a map amplifies rounding by more than 10¹², which would
+/// swamp [`REL_MODEL`].
+pub const SINGULAR_REL: f64 = 1e-12;
+
+/// A quadratic with `|a|` below this fraction of its other coefficients'
+/// scale is treated as linear. Reason: its second root lies beyond
+/// `1/LINEAR_REL` ray lengths and the division by `a` would overflow.
+pub const LINEAR_REL: f64 = 1e-14;
+
+/// The tolerances of one model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance {
+    /// The model tolerance, a length (see the module docs).
+    pub linear: f64,
+    /// The largest absolute coordinate of the model's bounds.
+    pub max_coord: f64,
+}
+
+impl Tolerance {
+    /// The tolerance of a model with these bounds. An empty model gets the
+    /// tolerance of a unit model.
+    #[must_use]
+    pub fn for_bounds(bounds: &Aabb) -> Self {
+        if bounds.is_empty() {
+            return Self { linear: REL_MODEL, max_coord: 1.0 };
+        }
+        let size = bounds.diagonal();
+        let max_coord = bounds.min.abs().max(bounds.max.abs()).max_element();
+        let linear = (REL_MODEL * size).max(COORD_ULPS * f64::EPSILON * max_coord);
+        Self { linear, max_coord }
+    }
+
+    /// The fusion tolerance for a ray starting at `origin`: t values of a ray
+    /// that starts far away carry rounding noise proportional to the distance.
+    #[must_use]
+    pub fn for_ray(&self, origin: DVec3) -> f64 {
+        let far = origin.abs().max_element();
+        self.linear.max(COORD_ULPS * f64::EPSILON * far)
+    }
+}
