@@ -1,1 +1,28 @@
-fn main() {}
+//! The `raycsg` command. Only `main` chooses exit codes: 0 on success,
+//! 1 when the input or a query fails, 2 for a bad command line.
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use clap::Parser;
+use raycsg::cli::{Cli, run};
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    let result = run(cli, &mut out);
+    let flushed = out.flush();
+    match (result, flushed) {
+        (Ok(()), Ok(())) => ExitCode::SUCCESS,
+        (Err(e), _) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+        (Ok(()), Err(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        (Ok(()), Err(e)) => {
+            eprintln!("error: <stdout>: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

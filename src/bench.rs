@@ -1,0 +1,147 @@
+//! `raycsg bench`: rays per second of ray classification on fixed workloads.
+
+use std::time::Instant;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::csg::{Scratch, Solid};
+use crate::error::SourcePos;
+use crate::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
+use crate::ray::Ray;
+
+/// A pinhole camera for benchmark rays: like POV-Ray's, with a horizontal
+/// field of view.
+#[derive(Clone, Copy, Debug)]
+pub struct BenchCamera {
+    /// Eye position.
+    pub eye: DVec3,
+    /// The point looked at.
+    pub look_at: DVec3,
+    /// The up direction.
+    pub up: DVec3,
+    /// Horizontal field of view, degrees.
+    pub hfov_deg: f64,
+}
+
+impl BenchCamera {
+    /// The camera of the reference scene `bench1` (as in its POV-Ray file).
+    pub const BENCH1: Self = Self {
+        eye: DVec3::new(0.3, -10.0, 7.0),
+        look_at: DVec3::new(0.1, 1.0, 0.4),
+        up: DVec3::Z,
+        hfov_deg: 57.0,
+    };
+
+    /// The primary ray through the centre of pixel `(i, j)` of `w × h`.
+    #[must_use]
+    pub fn ray(&self, i: u32, j: u32, w: u32, h: u32) -> Ray {
+        let fwd = (self.look_at - self.eye).normalize();
+        let right = fwd.cross(self.up).normalize();
+        let up = right.cross(fwd);
+        let half = (self.hfov_deg.to_radians() / 2.0).tan();
+        let sx = ((f64::from(i) + 0.5) / f64::from(w) * 2.0 - 1.0) * half;
+        let sy = (1.0 - (f64::from(j) + 0.5) / f64::from(h) * 2.0) * half * f64::from(h) / f64::from(w);
+        Ray::new(self.eye, fwd + right * sx + up * sy)
+    }
+}
+
+/// The result of one workload.
+#[derive(Clone, Debug)]
+pub struct BenchResult {
+    /// What was measured.
+    pub name: String,
+    /// Primitives in the model.
+    pub primitives: usize,
+    /// Rays per run.
+    pub rays: u64,
+    /// Rays that hit the solid.
+    pub hits: u64,
+    /// Best seconds over the runs.
+    pub seconds: f64,
+    /// Threads used.
+    pub threads: usize,
+}
+
+impl BenchResult {
+    /// Rays per second.
+    #[must_use]
+    pub fn rays_per_second(&self) -> f64 {
+        self.rays as f64 / self.seconds
+    }
+}
+
+/// Classifies every primary ray of a `w × h` image (first hit: the spans
+/// over `[0, ∞)`), `runs` times, on `threads` threads; keeps the best time.
+#[must_use]
+pub fn primary_rays(name: &str, solid: &Solid, cam: &BenchCamera, w: u32, h: u32, threads: usize, runs: u32) -> BenchResult {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let mut best = f64::INFINITY;
+    let mut hits = 0;
+    for _ in 0..runs.max(1) {
+        let start = Instant::now();
+        hits = pool.install(|| {
+            (0..h)
+                .into_par_iter()
+                .map_init(Scratch::default, |scratch, j| {
+                    (0..w)
+                        .filter(|&i| {
+                            let ray = cam.ray(i, j, w, h);
+                            !solid.spans_with(&ray, 0.0, f64::INFINITY, scratch).is_empty()
+                        })
+                        .count() as u64
+                })
+                .sum()
+        });
+        best = best.min(start.elapsed().as_secs_f64());
+    }
+    BenchResult {
+        name: name.to_owned(),
+        primitives: solid.primitive_count(),
+        rays: u64::from(w) * u64::from(h),
+        hits,
+        seconds: best,
+        threads,
+    }
+}
+
+/// A union of `n` spheres on a jittered grid filling the cube `[-1, 1]³`,
+/// their radius shrinking with `n` so the cube stays about as full.
+#[must_use]
+pub fn sphere_union(n: usize) -> Model {
+    let mut m = Model::new(format!("union of {n} spheres"));
+    let root = m.push(ModelNode::new(NodeKind::Bool(BoolOp::Union), SourcePos::default()));
+    m.root = Some(root);
+    let side = (n as f64).cbrt().ceil() as usize;
+    let cell = 2.0 / side as f64;
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut rnd = || {
+        // xorshift64*: a fixed, reproducible sequence.
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for k in 0..n {
+        let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
+        let c = DVec3::new(i as f64, j as f64, l as f64) * cell - DVec3::ONE
+            + DVec3::new(rnd(), rnd(), rnd()) * cell * 0.5
+            + DVec3::splat(cell * 0.25);
+        let mut s = ModelNode::new(
+            NodeKind::Primitive(Primitive::sphere(cell * (0.3 + 0.3 * rnd())).expect("positive radius")),
+            SourcePos::default(),
+        );
+        s.parent_from_local = glam::DAffine3::from_translation(c);
+        let id = m.push(s);
+        m.add_child(root, id);
+    }
+    m
+}
+
+/// The camera used for the sphere unions: looking at the cube from outside.
+pub const SPHERES_CAMERA: BenchCamera = BenchCamera {
+    eye: DVec3::new(2.5, -4.0, 2.0),
+    look_at: DVec3::ZERO,
+    up: DVec3::Z,
+    hfov_deg: 40.0,
+};

@@ -1,0 +1,371 @@
+//! The command line: parsed low (clap), then validated and run.
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+use clap::{Parser, Subcommand};
+use glam::DVec3;
+use serde_json::{Value, json};
+
+use crate::bench::{self, BenchCamera};
+use crate::csg::Solid;
+use crate::error::{Error, Result, SourcePos};
+use crate::load::{Format, load_solid, parse_model};
+use crate::query::Segment;
+use crate::ray::Ray;
+
+/// Exact CSG queries: classify points, trace rays, measure volume.
+#[derive(Debug, Parser)]
+#[command(name = "raycsg", version, about)]
+pub struct Cli {
+    /// What to do; without one, runs the built-in example.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Parse and validate a model; print a one-line summary.
+    Check {
+        /// A .ron, .scad or .csg model.
+        model: PathBuf,
+    },
+    /// Classify points (one `x y z` per line) as in, out or on.
+    Classify {
+        /// A .ron, .scad or .csg model.
+        model: PathBuf,
+        /// The points file; `-` reads standard input.
+        #[arg(long)]
+        points: PathBuf,
+    },
+    /// The segments where a ray is inside the solid, in order (t >= 0).
+    Ray {
+        /// A .ron, .scad or .csg model.
+        model: PathBuf,
+        /// The ray origin, `X,Y,Z`.
+        #[arg(long, allow_hyphen_values = true, requires = "dir", conflicts_with = "rays")]
+        origin: Option<String>,
+        /// The ray direction, `X,Y,Z` (normalized here).
+        #[arg(long, allow_hyphen_values = true, requires = "origin")]
+        dir: Option<String>,
+        /// A file of rays, one `ox oy oz dx dy dz` per line; `-` reads stdin.
+        #[arg(long)]
+        rays: Option<PathBuf>,
+        /// One JSON object per ray, one per line.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The volume, with an error bound.
+    Volume {
+        /// A .ron, .scad or .csg model.
+        model: PathBuf,
+        /// The relative error to reach.
+        #[arg(long, default_value_t = 1e-4)]
+        rel_tol: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rays per second of ray classification on the reference workloads.
+    Bench {
+        /// Image width for the primary rays.
+        #[arg(long, default_value_t = 640)]
+        width: u32,
+        /// Image height.
+        #[arg(long, default_value_t = 480)]
+        height: u32,
+        /// Runs per workload (the best is kept).
+        #[arg(long, default_value_t = 5)]
+        runs: u32,
+        /// The CAD-like reference model (default: the built-in copy of bench1.scad).
+        #[arg(long)]
+        model: Option<PathBuf>,
+    },
+}
+
+/// The built-in example: the reference CAD-like model.
+pub const EXAMPLE_NAME: &str = "csg-scenes/bench1.scad";
+/// Its text.
+pub const EXAMPLE: &str = include_str!("../csg-scenes/bench1.scad");
+
+/// Runs a parsed command line, writing results to `out`.
+///
+/// # Errors
+/// Any error of loading, input parsing or output.
+pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
+    match cli.command {
+        None => demo(out),
+        Some(Command::Check { model }) => {
+            let solid = load_solid(&model)?;
+            writeln!(out, "{}", summary(&solid)).map_err(stdout_err)
+        }
+        Some(Command::Classify { model, points }) => classify(&load_solid(&model)?, &points, out),
+        Some(Command::Ray { model, origin, dir, rays, json }) => {
+            let solid = load_solid(&model)?;
+            match (origin, dir, rays) {
+                (Some(o), Some(d), None) => {
+                    let o = parse_vec3("--origin", &o)?;
+                    let d = parse_vec3("--dir", &d)?;
+                    let ray = Ray::try_new(o, d)
+                        .ok_or_else(|| Error::Usage("--dir must be a non-zero direction".into()))?;
+                    print_ray(&solid, &ray, json, out)
+                }
+                (None, None, Some(file)) => {
+                    for_each_line(&file, 6, |nums, _| {
+                        let ray = Ray::try_new(DVec3::new(nums[0], nums[1], nums[2]), DVec3::new(nums[3], nums[4], nums[5]))
+                            .ok_or("the direction must not be zero")?;
+                        print_ray(&solid, &ray, json, out).map_err(|e| e.to_string())
+                    })
+                }
+                _ => Err(Error::Usage("give either --origin and --dir, or --rays FILE".into())),
+            }
+        }
+        Some(Command::Volume { model, rel_tol, json }) => {
+            if !(rel_tol > 0.0 && rel_tol < 1.0) {
+                return Err(Error::Usage(format!("--rel-tol must be between 0 and 1, found {rel_tol}")));
+            }
+            let solid = load_solid(&model)?;
+            let v = solid.volume(rel_tol);
+            let line = if json {
+                json!({"volume": v.volume, "error_bound": v.error_bound, "rays": v.rays, "seconds": v.seconds}).to_string()
+            } else {
+                format!(
+                    "volume {} ± {:.3e} (relative {:.1e}), {} rays, {:.3} s",
+                    v.volume,
+                    v.error_bound,
+                    if v.volume != 0.0 { v.error_bound / v.volume.abs() } else { 0.0 },
+                    v.rays,
+                    v.seconds
+                )
+            };
+            writeln!(out, "{line}").map_err(stdout_err)
+        }
+        Some(Command::Bench { width, height, runs, model }) => run_bench(width, height, runs, model.as_deref(), out),
+    }
+}
+
+fn stdout_err(e: std::io::Error) -> Error {
+    Error::Io { path: PathBuf::from("<stdout>"), source: e }
+}
+
+/// The one-line summary printed by `check`.
+#[must_use]
+pub fn summary(solid: &Solid) -> String {
+    let b = solid.bounds();
+    let bounds = if b.is_empty() {
+        "empty".to_owned()
+    } else {
+        let tol = solid.tolerance().linear;
+        let (lo, hi) = (b.min + DVec3::splat(tol), b.max - DVec3::splat(tol));
+        format!("[{}, {}, {}] .. [{}, {}, {}]", g(lo.x), g(lo.y), g(lo.z), g(hi.x), g(hi.y), g(hi.z))
+    };
+    format!(
+        "{}: ok: {} primitives, depth {} (compiled {}), bounds {}, tolerance {:.1e}",
+        solid.source(),
+        solid.primitive_count(),
+        solid.model_depth(),
+        solid.tree_depth(),
+        bounds,
+        solid.tolerance().linear
+    )
+}
+
+/// A number printed with up to 6 significant decimals and no trailing zeros.
+fn g(x: f64) -> String {
+    let s = format!("{x:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".to_owned() } else { s.to_owned() }
+}
+
+fn parse_vec3(flag: &str, s: &str) -> Result<DVec3> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let nums: Vec<f64> = parts.iter().filter_map(|p| p.parse().ok()).filter(|x: &f64| x.is_finite()).collect();
+    if parts.len() != 3 || nums.len() != 3 {
+        return Err(Error::Usage(format!("{flag} expects three finite numbers X,Y,Z, found `{s}`")));
+    }
+    Ok(DVec3::new(nums[0], nums[1], nums[2]))
+}
+
+/// Reads `n` numbers per line from a file or stdin (`-`), skipping blank
+/// lines and `#` comments, and calls `f` for each line. Errors name the
+/// file, line and column.
+fn for_each_line(
+    path: &Path,
+    n: usize,
+    mut f: impl FnMut(&[f64], SourcePos) -> std::result::Result<(), String>,
+) -> Result<()> {
+    let name = if path == Path::new("-") { "<stdin>".to_owned() } else { path.display().to_string() };
+    let reader: Box<dyn BufRead> = if path == Path::new("-") {
+        Box::new(std::io::stdin().lock())
+    } else {
+        let file = std::fs::File::open(path).map_err(|source| Error::Io { path: path.to_owned(), source })?;
+        Box::new(std::io::BufReader::new(file))
+    };
+    for (i, line) in reader.lines().enumerate() {
+        let line = line.map_err(|source| Error::Io { path: path.to_owned(), source })?;
+        let lineno = u32::try_from(i + 1).unwrap_or(u32::MAX);
+        let body = line.split('#').next().unwrap_or("");
+        if body.trim().is_empty() {
+            continue;
+        }
+        let mut nums = Vec::with_capacity(n);
+        let mut col = 1u32;
+        let mut last = SourcePos::new(lineno, 1);
+        for (idx, ch_start, word) in words(body) {
+            let _ = idx;
+            col = ch_start;
+            last = SourcePos::new(lineno, col);
+            if nums.len() == n {
+                return Err(Error::at(&name, last, format!("expected {n} numbers, found more: `{word}`")));
+            }
+            match word.parse::<f64>() {
+                Ok(x) if x.is_finite() => nums.push(x),
+                _ => return Err(Error::at(&name, last, format!("expected a finite number, found `{word}`"))),
+            }
+        }
+        if nums.len() < n {
+            let end = SourcePos::new(lineno, col.max(u32::try_from(body.chars().count() + 1).unwrap_or(u32::MAX)));
+            return Err(Error::at(&name, end, format!("expected {n} numbers, found {}", nums.len())));
+        }
+        f(&nums, last).map_err(|m| Error::at(&name, SourcePos::new(lineno, 1), m))?;
+    }
+    Ok(())
+}
+
+/// The whitespace-separated words of a line with their 1-based character columns.
+fn words(line: &str) -> impl Iterator<Item = (usize, u32, &str)> {
+    let mut out = Vec::new();
+    let mut start: Option<(usize, u32)> = None;
+    let mut col = 0u32;
+    for (b, ch) in line.char_indices() {
+        col += 1;
+        if ch.is_whitespace() {
+            if let Some((s, c)) = start.take() {
+                out.push((out.len(), c, &line[s..b]));
+            }
+        } else if start.is_none() {
+            start = Some((b, col));
+        }
+    }
+    if let Some((s, c)) = start {
+        out.push((out.len(), c, &line[s..]));
+    }
+    out.into_iter()
+}
+
+fn classify(solid: &Solid, points: &Path, out: &mut dyn Write) -> Result<()> {
+    for_each_line(points, 3, |p, _| {
+        let c = solid.classify(DVec3::new(p[0], p[1], p[2]));
+        writeln!(out, "{}", c.as_str()).map_err(|e| e.to_string())
+    })
+}
+
+fn vec_json(v: DVec3) -> Value {
+    json!([v.x, v.y, v.z])
+}
+
+fn segment_json(solid: &Solid, ray: &Ray, s: &Segment) -> Value {
+    let leaf = |h: &crate::span::Hit| solid.leaves()[h.leaf as usize].label.clone();
+    json!({
+        "t_in": s.t_in(),
+        "t_out": s.t_out(),
+        "in_point": vec_json(ray.at(s.t_in())),
+        "out_point": vec_json(ray.at(s.t_out())),
+        "in_normal": s.enter.map(|h| vec_json(solid.normal(ray, &h))),
+        "out_normal": vec_json(solid.normal(ray, &s.exit)),
+        "in_leaf": s.enter.map(|h| leaf(&h)),
+        "out_leaf": leaf(&s.exit),
+        "in_part": s.enter.map(|h| h.part.name()),
+        "out_part": s.exit.part.name(),
+    })
+}
+
+fn print_ray(solid: &Solid, ray: &Ray, json_out: bool, out: &mut dyn Write) -> Result<()> {
+    let segs = solid.segments(ray);
+    let text = if json_out {
+        json!({"segments": segs.iter().map(|s| segment_json(solid, ray, s)).collect::<Vec<_>>()}).to_string() + "\n"
+    } else {
+        let mut t = format!(
+            "Origin ({}, {}, {})  Direction ({}, {}, {})\n",
+            g(ray.origin.x),
+            g(ray.origin.y),
+            g(ray.origin.z),
+            g(ray.dir.x),
+            g(ray.dir.y),
+            g(ray.dir.z)
+        );
+        if segs.is_empty() {
+            t += "    (no hit)\n";
+        } else {
+            t += &format!("    {:>12} {:>12} {:>12}  {:<28} {:<28}\n", "In", "Out", "Thickness", "Entered", "Left");
+            for s in &segs {
+                let name = |h: &crate::span::Hit| format!("{} ({})", solid.leaves()[h.leaf as usize].label, h.part.name());
+                t += &format!(
+                    "    {:>12} {:>12} {:>12}  {:<28} {:<28}\n",
+                    g(s.t_in()),
+                    g(s.t_out()),
+                    g(s.t_out() - s.t_in()),
+                    s.enter.map_or_else(|| "(origin inside)".to_owned(), |h| name(&h)),
+                    name(&s.exit)
+                );
+            }
+        }
+        t
+    };
+    out.write_all(text.as_bytes()).map_err(stdout_err)
+}
+
+fn demo(out: &mut dyn Write) -> Result<()> {
+    let model = parse_model(EXAMPLE_NAME, EXAMPLE, Format::Scad)?;
+    let solid = Solid::build(&model)?;
+    let w = |out: &mut dyn Write, s: &str| out.write_all(s.as_bytes()).map_err(stdout_err);
+    w(out, &format!("raycsg example: the built-in {EXAMPLE_NAME}\n\n$ raycsg check {EXAMPLE_NAME}\n"))?;
+    w(out, &format!("{}\n\n", summary(&solid)))?;
+    w(out, &format!("$ raycsg ray {EXAMPLE_NAME} --origin 0,-10,1 --dir 0,1,0\n"))?;
+    print_ray(&solid, &Ray::new(DVec3::new(0.0, -10.0, 1.0), DVec3::Y), false, out)?;
+    let v = solid.volume(1e-4);
+    w(
+        out,
+        &format!(
+            "\n$ raycsg volume {EXAMPLE_NAME}\nvolume {} ± {:.3e}, {} rays, {:.3} s\n",
+            v.volume, v.error_bound, v.rays, v.seconds
+        ),
+    )
+}
+
+fn run_bench(width: u32, height: u32, runs: u32, model: Option<&Path>, out: &mut dyn Write) -> Result<()> {
+    let solid = match model {
+        Some(p) => load_solid(p)?,
+        None => Solid::build(&parse_model(EXAMPLE_NAME, EXAMPLE, Format::Scad)?)?,
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut lines = Vec::new();
+    let mut report = |r: bench::BenchResult, out: &mut dyn Write| -> Result<()> {
+        let line = format!(
+            "{:<28} {:>7} prims {:>2} thr {:>9} rays {:>8.3} ms {:>8.2} Mrays/s ({:.1}% hit)",
+            r.name,
+            r.primitives,
+            r.threads,
+            r.rays,
+            r.seconds * 1e3,
+            r.rays_per_second() / 1e6,
+            100.0 * r.hits as f64 / r.rays as f64
+        );
+        writeln!(out, "{line}").map_err(stdout_err)?;
+        lines.push(line);
+        Ok(())
+    };
+    writeln!(out, "primary-ray classification at {width}x{height}, best of {runs}").map_err(stdout_err)?;
+    for threads in [1, cores] {
+        report(bench::primary_rays("bench1 (CAD scene)", &solid, &BenchCamera::BENCH1, width, height, threads, runs), out)?;
+    }
+    for n in [10, 100, 1000, 10_000] {
+        let s = Solid::build(&bench::sphere_union(n))?;
+        for threads in [1, cores] {
+            let name = format!("union of {n} spheres");
+            report(bench::primary_rays(&name, &s, &bench::SPHERES_CAMERA, width, height, threads, runs), out)?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,577 @@
+//! The solid: a compiled CSG tree that classifies rays.
+//!
+//! [`Solid::build`] compiles a [`Model`]: transforms are composed down to the
+//! leaves (each leaf keeps `world_from_local` and its inverse), chains of the
+//! same operator are flattened (`(A ∪ B) ∪ C` → `∪(A, B, C)`,
+//! `(A − B) − C` → `−(A, B, C)`, `A − (B ∪ C)` → `−(A, B, C)`), single-child
+//! booleans vanish and empty operands are simplified away. Every node gets a
+//! world bounding box.
+//!
+//! [`Solid::spans`] walks the tree with an explicit stack, so neither
+//! building nor evaluating recurses, whatever the depth.
+
+use glam::{DAffine3, DMat3, DVec3};
+
+use crate::aabb::Aabb;
+use crate::error::{Error, SourcePos};
+use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
+use crate::ray::Ray;
+use crate::span::{Hit, Span, SpanList};
+use crate::tol::Tolerance;
+use crate::transform::check_invertible;
+
+/// A primitive placed in the world.
+#[derive(Clone, Debug)]
+pub struct Leaf {
+    /// The primitive in its local frame.
+    pub prim: Primitive,
+    /// Maps local points into the world.
+    pub world_from_local: DAffine3,
+    /// Maps world points into the local frame.
+    pub local_from_world: DAffine3,
+    /// Maps local normals to world normals: the inverse transpose of the
+    /// linear part of `world_from_local`.
+    pub world_normal_from_local: DMat3,
+    /// World bounds, grown by the model tolerance.
+    pub bounds: Aabb,
+    /// A label for reports: the leaf's name, or `kind#N` (N counts leaves
+    /// in file order from 1), prefixed with the nearest named ancestor.
+    pub label: String,
+    /// Where it was written.
+    pub pos: SourcePos,
+    /// Its own colour or the nearest ancestor's.
+    pub color: Option<Rgba>,
+    /// The centre of the local bounds: rays are moved near it before solving.
+    center: DVec3,
+}
+
+impl Leaf {
+    /// The world-space spans of `ray` through this leaf, as one span or none.
+    #[inline]
+    fn span(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> Option<Span> {
+        let o = self.local_from_world.transform_point3(ray.origin);
+        let d = self.local_from_world.transform_vector3(ray.dir);
+        // Start the local ray near the primitive, so the solvers see small
+        // numbers; t values are shifted back afterwards.
+        let tc = (self.center - o).dot(d) / d.length_squared();
+        let s = self.prim.local_span(o + d * tc, d)?;
+        let (t0, t1) = (s.t0 + tc, s.t1 + tc);
+        if !(t1 - t0 > eps) || t1 < lo - eps || t0 > hi + eps {
+            return None;
+        }
+        let hit = |t, part| Hit { t, leaf: id, part, flip: false };
+        Some(Span::new(hit(t0, s.p0), hit(t1, s.p1)))
+    }
+
+    /// The outward unit normal of this leaf at world point `p` on `part`.
+    #[must_use]
+    pub fn normal(&self, p: DVec3, part: crate::span::Part) -> DVec3 {
+        let local = self.local_from_world.transform_point3(p);
+        (self.world_normal_from_local * self.prim.local_normal(local, part)).normalize_or_zero()
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Leaf(u32),
+    Bool(BoolOp),
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    kind: Kind,
+    /// Children are `children[first .. first + count]`.
+    first: u32,
+    count: u32,
+    bounds: Aabb,
+    /// For unions with many children: the root of a BVH over them.
+    bvh: Option<u32>,
+}
+
+/// A node of a bounding-volume hierarchy over a union's children.
+#[derive(Clone, Copy, Debug)]
+struct BvhNode {
+    bounds: Aabb,
+    /// Inner node: the left child's index (the right one is `left + 1`).
+    /// Leaf: the first item in `Solid::bvh_items`.
+    first: u32,
+    /// 0 for an inner node; otherwise the number of items.
+    count: u32,
+}
+
+/// Unions with at least this many children get a BVH; below it, testing
+/// every child's box is as fast.
+const BVH_MIN_CHILDREN: usize = 6;
+/// Items per BVH leaf.
+const BVH_LEAF_SIZE: usize = 2;
+
+/// A compiled solid, ready for queries.
+#[derive(Clone, Debug)]
+pub struct Solid {
+    nodes: Vec<Node>,
+    children: Vec<u32>,
+    bvh: Vec<BvhNode>,
+    bvh_items: Vec<u32>,
+    leaves: Vec<Leaf>,
+    /// `None` for the empty solid.
+    root: Option<u32>,
+    tol: Tolerance,
+    model_depth: usize,
+    tree_depth: usize,
+    source: String,
+}
+
+/// Reusable buffers for [`Solid::spans_with`].
+#[derive(Debug, Default)]
+pub struct Scratch {
+    stack: Vec<Frame>,
+    /// The children each open frame will visit, as a stack of ranges.
+    cands: Vec<u32>,
+    bvh_stack: Vec<u32>,
+}
+
+#[derive(Debug)]
+struct Frame {
+    node: u32,
+    /// The children to visit are `cands[next .. end]`; `start` is where this
+    /// frame's range begins.
+    start: u32,
+    next: u32,
+    end: u32,
+    acc: SpanList,
+    lo: f64,
+    hi: f64,
+}
+
+/// A node under construction: its children may still be spliced into its parent.
+struct Pending {
+    kind: Kind,
+    children: Vec<u32>,
+    bounds: Aabb,
+}
+
+impl Solid {
+    /// Compiles `model` into a solid.
+    ///
+    /// # Errors
+    /// If a composed transform is singular (for example two tiny scales that
+    /// underflow together).
+    pub fn build(model: &Model) -> Result<Self, Error> {
+        let mut leaves: Vec<Leaf> = Vec::new();
+        let mut pending: Vec<Pending> = Vec::new();
+        // result[i]: the pending node that model node i compiled to (None: empty).
+        let mut result: Vec<Option<u32>> = vec![None; model.nodes.len()];
+        let mut model_depth = 0;
+        let Some(root) = model.root else {
+            return Ok(Self::assemble(model, leaves, pending, None, 0));
+        };
+
+        // Top-down: world transforms, labels, colours; leaves in file order.
+        struct Down {
+            node: usize,
+            world_from_parent: DAffine3,
+            named: Option<usize>,
+            color: Option<Rgba>,
+            depth: usize,
+        }
+        let mut order: Vec<usize> = Vec::with_capacity(model.nodes.len());
+        let mut stack = vec![Down {
+            node: root,
+            world_from_parent: DAffine3::IDENTITY,
+            named: None,
+            color: None,
+            depth: 1,
+        }];
+        while let Some(Down { node, world_from_parent, named, color, depth }) = stack.pop() {
+            let m = &model.nodes[node];
+            model_depth = model_depth.max(depth);
+            order.push(node);
+            let world_from_local = world_from_parent * m.parent_from_local;
+            let color = m.color.or(color);
+            match m.kind {
+                NodeKind::Primitive(prim) => {
+                    check_invertible(&world_from_local)
+                        .map_err(|e| Error::at(&model.source, m.pos, e.0))?;
+                    let local_from_world = world_from_local.inverse();
+                    let id = leaves.len() as u32;
+                    let kind = prim.kind_name();
+                    let label = match (&m.name, named) {
+                        (Some(n), _) => n.clone(),
+                        (None, Some(a)) => {
+                            format!("{}/{kind}#{}", model.nodes[a].name.as_deref().unwrap_or(""), id + 1)
+                        }
+                        (None, None) => format!("{kind}#{}", id + 1),
+                    };
+                    leaves.push(Leaf {
+                        prim,
+                        world_from_local,
+                        local_from_world,
+                        world_normal_from_local: local_from_world.matrix3.transpose(),
+                        bounds: prim.local_bounds().transformed(&world_from_local),
+                        label,
+                        pos: m.pos,
+                        color,
+                        center: prim.local_bounds().center(),
+                    });
+                    pending.push(Pending {
+                        kind: Kind::Leaf(id),
+                        children: Vec::new(),
+                        bounds: leaves[id as usize].bounds,
+                    });
+                    result[node] = Some(pending.len() as u32 - 1);
+                }
+                NodeKind::Bool(_) => {
+                    let named = if m.name.is_some() { Some(node) } else { named };
+                    // Push in reverse so that children pop in file order.
+                    for &c in m.children.iter().rev() {
+                        stack.push(Down { node: c, world_from_parent: world_from_local, named, color, depth: depth + 1 });
+                    }
+                }
+            }
+        }
+
+        // Bottom-up: booleans, with flattening and simplification.
+        for &node in order.iter().rev() {
+            let m = &model.nodes[node];
+            let NodeKind::Bool(op) = m.kind else { continue };
+            let kids: Vec<Option<u32>> = m.children.iter().map(|&c| result[c]).collect();
+            result[node] = combine_pending(&mut pending, op, &kids);
+        }
+        Ok(Self::assemble(model, leaves, pending, result[root], model_depth))
+    }
+
+    /// Compacts the pending nodes reachable from `root` into preorder, grows
+    /// bounds by the tolerance and computes the tree depth.
+    fn assemble(
+        model: &Model,
+        mut leaves: Vec<Leaf>,
+        mut pending: Vec<Pending>,
+        root: Option<u32>,
+        model_depth: usize,
+    ) -> Self {
+        let bounds = root.map_or(Aabb::EMPTY, |r| pending[r as usize].bounds);
+        let tol = Tolerance::for_bounds(&bounds);
+        for leaf in &mut leaves {
+            leaf.bounds = leaf.bounds.inflate(tol.linear);
+        }
+        let mut nodes: Vec<Node> = Vec::new();
+        let mut children: Vec<u32> = Vec::new();
+        let mut tree_depth = 0;
+        if let Some(r) = root {
+            // Breadth-first by levels keeps each node's children contiguous.
+            let mut queue = std::collections::VecDeque::new();
+            nodes.push(Node { kind: pending[r as usize].kind, first: 0, count: 0, bounds: bounds.inflate(tol.linear), bvh: None });
+            queue.push_back((r, 0usize, 1usize));
+            while let Some((p, at, depth)) = queue.pop_front() {
+                tree_depth = tree_depth.max(depth);
+                let kids = std::mem::take(&mut pending[p as usize].children);
+                nodes[at].first = children.len() as u32;
+                nodes[at].count = kids.len() as u32;
+                for c in kids {
+                    let pc = &pending[c as usize];
+                    children.push(nodes.len() as u32);
+                    queue.push_back((c, nodes.len(), depth + 1));
+                    nodes.push(Node { kind: pc.kind, first: 0, count: 0, bounds: pc.bounds.inflate(tol.linear), bvh: None });
+                }
+            }
+        }
+        let (mut bvh, mut bvh_items) = (Vec::new(), Vec::new());
+        for i in 0..nodes.len() {
+            let n = nodes[i];
+            if n.kind == Kind::Bool(BoolOp::Union) && n.count as usize >= BVH_MIN_CHILDREN {
+                let kids = &children[n.first as usize..(n.first + n.count) as usize];
+                let items: Vec<(u32, Aabb)> = kids.iter().map(|&c| (c, nodes[c as usize].bounds)).collect();
+                nodes[i].bvh = Some(build_bvh(items, &mut bvh, &mut bvh_items));
+            }
+        }
+        Self {
+            root: root.map(|_| 0),
+            nodes,
+            children,
+            bvh,
+            bvh_items,
+            leaves,
+            tol,
+            model_depth,
+            tree_depth,
+            source: model.source.clone(),
+        }
+    }
+
+    /// The tolerances of this model.
+    #[must_use]
+    pub fn tolerance(&self) -> &Tolerance {
+        &self.tol
+    }
+
+    /// The world bounds of the solid (grown by the tolerance), empty for the
+    /// empty solid.
+    #[must_use]
+    pub fn bounds(&self) -> Aabb {
+        self.root.map_or(Aabb::EMPTY, |r| self.nodes[r as usize].bounds)
+    }
+
+    /// The leaves, indexed by [`Hit::leaf`].
+    #[must_use]
+    pub fn leaves(&self) -> &[Leaf] {
+        &self.leaves
+    }
+
+    /// How many primitives the model holds (after simplification: a leaf of
+    /// an empty intersection still counts, as written).
+    #[must_use]
+    pub fn primitive_count(&self) -> usize {
+        self.leaves.len()
+    }
+
+    /// The nesting depth of the model as written.
+    #[must_use]
+    pub fn model_depth(&self) -> usize {
+        self.model_depth
+    }
+
+    /// The depth of the compiled tree, after flattening.
+    #[must_use]
+    pub fn tree_depth(&self) -> usize {
+        self.tree_depth
+    }
+
+    /// The name of the file the model came from.
+    #[must_use]
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// Whether the solid is empty by construction (no leaf survives).
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.root.is_none()
+    }
+
+    /// The spans of `ray` inside the solid, exact within `[lo, hi]`.
+    ///
+    /// Spans that reach into the window are returned whole where the tree
+    /// allows; ends outside the window may be cut by pruning.
+    #[must_use]
+    pub fn spans(&self, ray: &Ray, lo: f64, hi: f64) -> SpanList {
+        self.spans_with(ray, lo, hi, &mut Scratch::default())
+    }
+
+    /// [`Solid::spans`] with reusable buffers.
+    pub fn spans_with(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> SpanList {
+        let Some(root) = self.root else { return SpanList::new() };
+        let eps = self.tol.for_ray(ray.origin);
+        scratch.stack.clear();
+        scratch.cands.clear();
+        // `value` carries a finished node's spans up to its parent frame.
+        let mut value = self.enter(root, ray, lo, hi, eps, scratch);
+        loop {
+            let Some(v) = value.take() else {
+                // A frame was pushed: descend into its next child.
+                let f = scratch.stack.last().expect("a frame was just pushed");
+                let child = scratch.cands[f.next as usize];
+                let (lo, hi) = (f.lo, f.hi);
+                value = self.enter(child, ray, lo, hi, eps, scratch);
+                continue;
+            };
+            let Some(f) = scratch.stack.last_mut() else { return v };
+            let Kind::Bool(op) = self.nodes[f.node as usize].kind else { unreachable!("only booleans push frames") };
+            let first = f.next == f.start;
+            if first || (f.acc.is_empty() && op == BoolOp::Union) {
+                f.acc = v;
+            } else if !v.is_empty() || op == BoolOp::Intersection {
+                f.acc = match op {
+                    BoolOp::Union => f.acc.union(&v, eps),
+                    BoolOp::Intersection => f.acc.intersection(&v, eps),
+                    BoolOp::Difference => f.acc.difference(&v, eps),
+                };
+            }
+            f.next += 1;
+            let done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
+            if done {
+                let f = scratch.stack.pop().expect("frame exists");
+                scratch.cands.truncate(f.start as usize);
+                value = Some(f.acc);
+            } else if op != BoolOp::Union {
+                // The result lies within the accumulated spans: later operands
+                // need only be classified there.
+                if let Some((a, b)) = f.acc.extent() {
+                    f.lo = f.lo.max(a - eps);
+                    f.hi = f.hi.min(b + eps);
+                }
+            }
+        }
+    }
+
+    /// Starts evaluating `node` over `[lo, hi]`: returns its spans at once
+    /// for a leaf, a bounding-box miss or a union none of whose children
+    /// the ray meets; otherwise pushes a frame and returns None.
+    #[inline]
+    fn enter(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64, scratch: &mut Scratch) -> Option<SpanList> {
+        let node = &self.nodes[id as usize];
+        let Some((lo, hi)) = node.bounds.clip(ray, lo, hi) else {
+            return Some(SpanList::new());
+        };
+        match node.kind {
+            Kind::Leaf(l) => Some(
+                self.leaves[l as usize]
+                    .span(l, ray, lo, hi, eps)
+                    .map_or_else(SpanList::new, |s| SpanList::single(s, eps)),
+            ),
+            Kind::Bool(_) => {
+                let start = scratch.cands.len();
+                match node.bvh {
+                    Some(root) => self.bvh_candidates(root, ray, lo, hi, scratch),
+                    None => scratch
+                        .cands
+                        .extend_from_slice(&self.children[node.first as usize..(node.first + node.count) as usize]),
+                }
+                let end = scratch.cands.len();
+                if end == start {
+                    return Some(SpanList::new());
+                }
+                let (start, end) = (start as u32, end as u32);
+                scratch.stack.push(Frame { node: id, start, next: start, end, acc: SpanList::new(), lo, hi });
+                None
+            }
+        }
+    }
+
+    /// Appends to `scratch.cands` the union children whose BVH leaves the
+    /// ray meets within `[lo, hi]`.
+    fn bvh_candidates(&self, root: u32, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) {
+        let stack = &mut scratch.bvh_stack;
+        stack.clear();
+        stack.push(root);
+        while let Some(i) = stack.pop() {
+            let n = &self.bvh[i as usize];
+            if n.bounds.clip(ray, lo, hi).is_none() {
+                continue;
+            }
+            if n.count == 0 {
+                stack.push(n.first);
+                stack.push(n.first + 1);
+            } else {
+                scratch.cands.extend_from_slice(&self.bvh_items[n.first as usize..(n.first + n.count) as usize]);
+            }
+        }
+    }
+
+    /// The outward unit normal of the solid at a span end `hit` on `ray`.
+    #[must_use]
+    pub fn normal(&self, ray: &Ray, hit: &Hit) -> DVec3 {
+        let n = self.leaves[hit.leaf as usize].normal(ray.at(hit.t), hit.part);
+        if hit.flip { -n } else { n }
+    }
+}
+
+/// Combines compiled children under `op`, flattening and simplifying.
+fn combine_pending(pending: &mut Vec<Pending>, op: BoolOp, kids: &[Option<u32>]) -> Option<u32> {
+    let splice = |p: &Pending, as_op: BoolOp| p.kind == Kind::Bool(as_op);
+    let mut list: Vec<u32> = Vec::new();
+    match op {
+        BoolOp::Union => {
+            // Small-to-large: take the biggest union child's list as the base.
+            let mut live: Vec<u32> = kids.iter().flatten().copied().collect();
+            if let Some(big) = live
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| splice(&pending[**c as usize], BoolOp::Union))
+                .max_by_key(|(_, c)| pending[**c as usize].children.len())
+                .map(|(i, _)| i)
+            {
+                let c = live.swap_remove(big);
+                list = std::mem::take(&mut pending[c as usize].children);
+            }
+            for c in live {
+                if splice(&pending[c as usize], BoolOp::Union) {
+                    let more = std::mem::take(&mut pending[c as usize].children);
+                    list.extend(more);
+                } else {
+                    list.push(c);
+                }
+            }
+        }
+        BoolOp::Intersection => {
+            for &k in kids {
+                let c = k?;
+                if splice(&pending[c as usize], BoolOp::Intersection) {
+                    let more = std::mem::take(&mut pending[c as usize].children);
+                    list.extend(more);
+                } else {
+                    list.push(c);
+                }
+            }
+        }
+        BoolOp::Difference => {
+            let first = (*kids.first()?)?;
+            if splice(&pending[first as usize], BoolOp::Difference) {
+                list = std::mem::take(&mut pending[first as usize].children);
+            } else {
+                list.push(first);
+            }
+            for &c in kids[1..].iter().flatten() {
+                // A − (B ∪ C) = A − B − C.
+                if splice(&pending[c as usize], BoolOp::Union) {
+                    let more = std::mem::take(&mut pending[c as usize].children);
+                    list.extend(more);
+                } else {
+                    list.push(c);
+                }
+            }
+        }
+    }
+    if list.is_empty() {
+        return None;
+    }
+    if list.len() == 1 {
+        return Some(list[0]);
+    }
+    let bounds = match op {
+        BoolOp::Union => list.iter().fold(Aabb::EMPTY, |b, &c| b.union(&pending[c as usize].bounds)),
+        BoolOp::Intersection => {
+            let b = list.iter().fold(Aabb::new(DVec3::NEG_INFINITY, DVec3::INFINITY), |b, &c| {
+                b.intersection(&pending[c as usize].bounds)
+            });
+            if b.is_empty() {
+                return None;
+            }
+            b
+        }
+        BoolOp::Difference => pending[list[0] as usize].bounds,
+    };
+    pending.push(Pending { kind: Kind::Bool(op), children: list, bounds });
+    Some(pending.len() as u32 - 1)
+}
+
+/// Builds a BVH over `items` (node id, bounds) by median splits on the
+/// longest axis of the centroids, without recursion. Returns the root.
+fn build_bvh(items: Vec<(u32, Aabb)>, nodes: &mut Vec<BvhNode>, out: &mut Vec<u32>) -> u32 {
+    let root = nodes.len() as u32;
+    nodes.push(BvhNode { bounds: Aabb::EMPTY, first: 0, count: 0 });
+    let mut work = vec![(root, items)];
+    while let Some((at, mut items)) = work.pop() {
+        let bounds = items.iter().fold(Aabb::EMPTY, |b, (_, x)| b.union(x));
+        if items.len() <= BVH_LEAF_SIZE {
+            nodes[at as usize] = BvhNode { bounds, first: out.len() as u32, count: items.len() as u32 };
+            out.extend(items.iter().map(|(c, _)| *c));
+            continue;
+        }
+        let cb = items.iter().fold(Aabb::EMPTY, |b, (_, x)| {
+            let c = x.center();
+            b.union(&Aabb::new(c, c))
+        });
+        let ext = cb.max - cb.min;
+        let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+        let mid = items.len() / 2;
+        items.select_nth_unstable_by(mid, |a, b| a.1.center()[axis].total_cmp(&b.1.center()[axis]));
+        let right = items.split_off(mid);
+        let left = nodes.len() as u32;
+        nodes.push(BvhNode { bounds: Aabb::EMPTY, first: 0, count: 0 });
+        nodes.push(BvhNode { bounds: Aabb::EMPTY, first: 0, count: 0 });
+        nodes[at as usize] = BvhNode { bounds, first: left, count: 0 };
+        work.push((left, items));
+        work.push((left + 1, right));
+    }
+    root
+}

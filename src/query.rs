@@ -1,0 +1,194 @@
+//! Queries built on ray classification: points, ray segments and volume.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use glam::DVec3;
+
+use crate::csg::{Scratch, Solid};
+use crate::integrate::{Sample, integrate, mix};
+use crate::ray::Ray;
+use crate::span::{Hit, SpanList};
+
+/// Where a point lies relative to a solid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Class {
+    /// In the interior, farther than the tolerance from the boundary.
+    In,
+    /// Outside, farther than the tolerance from the boundary.
+    Out,
+    /// Within the model tolerance of the boundary.
+    On,
+}
+
+impl Class {
+    /// `in`, `out` or `on`.
+    #[must_use]
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::In => "in",
+            Self::Out => "out",
+            Self::On => "on",
+        }
+    }
+}
+
+/// A part of a ray inside the solid, for `t >= 0`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    /// Where the ray enters, or `None` when its origin is already inside.
+    pub enter: Option<Hit>,
+    /// Where it leaves.
+    pub exit: Hit,
+}
+
+impl Segment {
+    /// The entry parameter (0 when the origin is inside).
+    #[must_use]
+    pub fn t_in(&self) -> f64 {
+        self.enter.map_or(0.0, |h| h.t.max(0.0))
+    }
+
+    /// The exit parameter.
+    #[must_use]
+    pub fn t_out(&self) -> f64 {
+        self.exit.t
+    }
+}
+
+/// A volume with its error bound.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Volume {
+    /// The estimate.
+    pub volume: f64,
+    /// The true volume lies within `volume ± error_bound` (see
+    /// [`Solid::volume`] for what this rests on).
+    pub error_bound: f64,
+    /// Rays cast.
+    pub rays: u64,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+}
+
+fn hit_key(h: &Hit) -> u64 {
+    (u64::from(h.leaf) << 16) | ((h.part as u64) << 1) | u64::from(h.flip)
+}
+
+impl Solid {
+    /// Classifies a point as inside, outside or on the boundary.
+    ///
+    /// Three rays through `p` along the axes are classified. The point is
+    /// `on` when a span end lies within the tolerance of it, measured along
+    /// the surface normal (an axis ray meets a plane within `√3` times the
+    /// normal distance, so ends within `√3 · tol` along the ray are examined
+    /// and projected on their normals). Otherwise the three rays vote.
+    #[must_use]
+    pub fn classify(&self, p: DVec3) -> Class {
+        let tol = self.tolerance().linear;
+        let mut scratch = Scratch::default();
+        let mut inside = 0;
+        for dir in [DVec3::X, DVec3::Y, DVec3::Z] {
+            let ray = Ray::new(p, dir);
+            let spans = self.spans_with(&ray, f64::NEG_INFINITY, f64::INFINITY, &mut scratch);
+            for s in spans.as_slice() {
+                for h in [&s.enter, &s.exit] {
+                    if h.t.abs() <= 3f64.sqrt() * tol && (h.t * self.normal(&ray, h).dot(dir)).abs() <= tol {
+                        return Class::On;
+                    }
+                }
+            }
+            if spans.as_slice().iter().any(|s| s.enter.t < 0.0 && 0.0 < s.exit.t) {
+                inside += 1;
+            }
+        }
+        if inside >= 2 { Class::In } else { Class::Out }
+    }
+
+    /// The segments of `ray` inside the solid, for `t >= 0`, in order. A
+    /// segment that starts before the origin (beyond the tolerance) starts at
+    /// `t = 0` with no entry hit.
+    #[must_use]
+    pub fn segments(&self, ray: &Ray) -> Vec<Segment> {
+        let eps = self.tolerance().for_ray(ray.origin);
+        let spans = self.spans(ray, 0.0, f64::INFINITY);
+        spans
+            .as_slice()
+            .iter()
+            .filter(|s| s.exit.t > eps)
+            .map(|s| Segment { enter: (s.enter.t >= -eps).then_some(s.enter), exit: s.exit })
+            .collect()
+    }
+
+    /// The volume, integrated from exact span lengths to a relative error of
+    /// about `rel_tol`.
+    ///
+    /// Rays run along z. Their total inside length `L(x, y)` is exact; it is
+    /// integrated over x for each y, and that over y, with the
+    /// structure-aware adaptive quadrature of [`crate::integrate`]: changes
+    /// in the crossed surfaces are located by bisection and charged
+    /// `width × bound` rigorously, smooth pieces use tanh-sinh. Every leaf's
+    /// extent (its ends and middle) is sampled, so no primitive hides
+    /// between samples. The bound rests on one assumption: that a feature
+    /// the samples never touch is absent, which the leaf sampling makes
+    /// true for every primitive that reaches the sampled lines.
+    #[must_use]
+    pub fn volume(&self, rel_tol: f64) -> Volume {
+        let start = Instant::now();
+        let b = self.bounds();
+        if self.is_empty() || b.is_empty() {
+            return Volume { volume: 0.0, error_bound: 0.0, rays: 0, seconds: 0.0 };
+        }
+        let ext = b.max - b.min;
+        let zc = b.center().z;
+        let leaves = self.leaves();
+        let rays = AtomicU64::new(0);
+        let line_at = |x: f64, y: f64| -> Sample {
+            let ray = Ray::new(DVec3::new(x, y, zc), DVec3::Z);
+            let spans: SpanList = self.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
+            let sig = spans.as_slice().iter().fold(0x5EED, |h, s| mix(mix(h, hit_key(&s.enter)), hit_key(&s.exit)));
+            Sample { value: spans.total_len(), err: 0.0, sig }
+        };
+        let y_hints: Vec<f64> =
+            leaves.iter().flat_map(|l| [l.bounds.min.y, l.bounds.center().y, l.bounds.max.y]).collect();
+        let solve = |tol: f64| {
+            let row = |y: f64| -> Sample {
+                let x_hints: Vec<f64> = leaves
+                    .iter()
+                    .filter(|l| l.bounds.min.y <= y && y <= l.bounds.max.y)
+                    .flat_map(|l| [l.bounds.min.x, l.bounds.center().x, l.bounds.max.x])
+                    .collect();
+                let e = integrate(&|x| line_at(x, y), b.min.x, b.max.x, &x_hints, 0.25 * tol / ext.y, ext.z);
+                rays.fetch_add(e.evals, Ordering::Relaxed);
+                Sample { value: e.value, err: e.err, sig: e.sig }
+            };
+            integrate(&row, b.min.y, b.max.y, &y_hints, 0.75 * tol, ext.x * ext.z)
+        };
+        // A coarse midpoint estimate sets the first absolute target.
+        const COARSE: usize = 24;
+        let cell = DVec3::new(ext.x / COARSE as f64, ext.y / COARSE as f64, 0.0);
+        let mut coarse = 0.0;
+        for i in 0..COARSE {
+            for j in 0..COARSE {
+                let p = b.min + cell * DVec3::new(i as f64 + 0.5, j as f64 + 0.5, 0.0);
+                coarse += line_at(p.x, p.y).value * cell.x * cell.y;
+            }
+        }
+        rays.fetch_add((COARSE * COARSE) as u64, Ordering::Relaxed);
+        let mut target = rel_tol * if coarse > 0.0 { coarse } else { ext.element_product() };
+        let mut e = solve(target);
+        // The coarse guess may be off: tighten until the bound meets the request.
+        for _ in 0..3 {
+            if e.err <= rel_tol * e.value.abs() || e.value == 0.0 {
+                break;
+            }
+            target = 0.5 * rel_tol * e.value.abs();
+            e = solve(target);
+        }
+        Volume {
+            volume: e.value,
+            error_bound: e.err,
+            rays: rays.load(Ordering::Relaxed),
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    }
+}

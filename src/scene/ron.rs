@@ -1,0 +1,282 @@
+//! The RON model format: a tree of primitives and booleans, written by hand.
+//!
+//! ```ron
+//! // A drilled, rounded block.
+//! Difference(
+//!     name: "block",
+//!     children: [
+//!         Intersection(children: [
+//!             Box(size: 2, center: true),
+//!             Sphere(r: 1.3),
+//!         ]),
+//!         Cylinder(h: 3, r: 0.5, center: true),
+//!         Cylinder(h: 3, r: 0.5, center: true, rotate: (90, 0, 0)),
+//!     ],
+//!     rotate: (0, 0, 30),
+//!     translate: (0, 0, 1),
+//! )
+//! ```
+//!
+//! Every node takes the optional fields `name`, `matrix`, `scale`,
+//! `mirror`, `rotate`, `rotate_about` and `translate`; they apply to the
+//! node in that order (a 4×4 `matrix` first, `translate` last). Vectors are
+//! written `(x, y, z)` or `[x, y, z]`; `scale` and `Box.size` also take one
+//! number for all three axes. Unknown fields are errors.
+
+use glam::{DAffine3, DVec3};
+use serde::Deserialize;
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+
+use crate::error::{Error, GeomError, SourcePos};
+use crate::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
+use crate::transform;
+
+/// How deep a RON model may nest. Deeper files are refused with an error
+/// rather than risking the parser's stack (see [`crate::load`]).
+pub const MAX_DEPTH: usize = 200_000;
+
+/// A vector written as `(x, y, z)`, `[x, y, z]`, or (where allowed) one number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum V3 {
+    Scalar(f64),
+    Vec(DVec3),
+}
+
+impl V3 {
+    fn vector(self, what: &str) -> Result<DVec3, GeomError> {
+        match self {
+            Self::Vec(v) => Ok(v),
+            Self::Scalar(x) => Err(GeomError(format!("{what} must be a vector (x, y, z), found the number {x}"))),
+        }
+    }
+    fn splat(self) -> DVec3 {
+        match self {
+            Self::Vec(v) => v,
+            Self::Scalar(x) => DVec3::splat(x),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for V3 {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = V3;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number or a vector of three numbers")
+            }
+            fn visit_f64<E: de::Error>(self, x: f64) -> Result<V3, E> {
+                Ok(V3::Scalar(x))
+            }
+            fn visit_i64<E: de::Error>(self, x: i64) -> Result<V3, E> {
+                Ok(V3::Scalar(x as f64))
+            }
+            fn visit_u64<E: de::Error>(self, x: u64) -> Result<V3, E> {
+                Ok(V3::Scalar(x as f64))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<V3, A::Error> {
+                let mut v = [0.0; 3];
+                for (i, slot) in v.iter_mut().enumerate() {
+                    *slot = seq.next_element()?.ok_or_else(|| de::Error::invalid_length(i, &self))?;
+                }
+                if seq.next_element::<f64>()?.is_some() {
+                    return Err(de::Error::invalid_length(4, &self));
+                }
+                Ok(V3::Vec(DVec3::from_array(v)))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `rotate_about: (axis: (x, y, z), angle: degrees)`.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisAngle {
+    axis: V3,
+    angle: f64,
+}
+
+/// The fields every node takes, spelled out per variant (serde cannot
+/// combine `flatten` with `deny_unknown_fields`).
+macro_rules! node_struct {
+    ($(#[$m:meta])* $name:ident { $($(#[$fm:meta])* $field:ident : $ty:ty),* $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Default, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct $name {
+            $($(#[$fm])* $field: $ty,)*
+            #[serde(default)] name: Option<String>,
+            #[serde(default)] matrix: Option<[[f64; 4]; 4]>,
+            #[serde(default)] scale: Option<V3>,
+            #[serde(default)] mirror: Option<V3>,
+            #[serde(default)] rotate: Option<V3>,
+            #[serde(default)] rotate_about: Option<AxisAngle>,
+            #[serde(default)] translate: Option<V3>,
+        }
+        impl $name {
+            fn placement(&self) -> Result<(DAffine3, Option<String>), GeomError> {
+                let mut a = DAffine3::IDENTITY;
+                if let Some(m) = self.matrix { a = transform::from_rows(m)? * a; }
+                if let Some(s) = self.scale { a = transform::scale(s.splat())? * a; }
+                if let Some(n) = self.mirror { a = transform::mirror(n.vector("mirror")?)? * a; }
+                if let Some(r) = self.rotate { a = transform::rotate_xyz(r.vector("rotate")?)? * a; }
+                if let Some(r) = self.rotate_about {
+                    a = transform::rotate_axis(r.angle, r.axis.vector("rotate_about axis")?)? * a;
+                }
+                if let Some(t) = self.translate { a = transform::translate(t.vector("translate")?)? * a; }
+                Ok((a, self.name.clone()))
+            }
+        }
+    };
+}
+
+node_struct!(SphereDef { #[serde(default)] r: Option<f64>, #[serde(default)] d: Option<f64> });
+node_struct!(BoxDef { #[serde(default)] size: Option<V3>, #[serde(default)] center: bool });
+node_struct!(CylinderDef {
+    #[serde(default)] h: Option<f64>,
+    #[serde(default)] r: Option<f64>,
+    #[serde(default)] d: Option<f64>,
+    #[serde(default)] center: bool,
+});
+node_struct!(ConeDef {
+    #[serde(default)] h: Option<f64>,
+    #[serde(default)] r1: Option<f64>,
+    #[serde(default)] r2: Option<f64>,
+    #[serde(default)] center: bool,
+});
+node_struct!(BoolDef { #[serde(default)] children: Vec<RawNode> });
+
+impl Drop for BoolDef {
+    /// Drops deep trees without recursion.
+    fn drop(&mut self) {
+        let mut stack = std::mem::take(&mut self.children);
+        while let Some(mut n) = stack.pop() {
+            if let RawNode::Union(b) | RawNode::Intersection(b) | RawNode::Difference(b) = &mut n {
+                stack.append(&mut b.def.children);
+            }
+        }
+    }
+}
+
+/// A checked primitive with its placement; built while parsing, so that
+/// errors carry the parser's position.
+#[derive(Debug)]
+struct Leaf {
+    prim: Primitive,
+    parent_from_local: DAffine3,
+    name: Option<String>,
+}
+
+fn leaf<T>(def: &T, prim: Result<Primitive, GeomError>, placement: impl Fn(&T) -> Result<(DAffine3, Option<String>), GeomError>) -> Result<Leaf, GeomError> {
+    let (parent_from_local, name) = placement(def)?;
+    Ok(Leaf { prim: prim?, parent_from_local, name })
+}
+
+macro_rules! checked_leaf {
+    ($ty:ident, $def:ident, $build:expr) => {
+        #[derive(Debug)]
+        struct $ty(Leaf);
+        impl<'de> Deserialize<'de> for $ty {
+            fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let def = $def::deserialize(d)?;
+                let prim: Result<Primitive, GeomError> = $build(&def);
+                leaf(&def, prim, $def::placement).map($ty).map_err(|e| de::Error::custom(e.0))
+            }
+        }
+    };
+}
+
+fn radius(r: Option<f64>, d: Option<f64>, what: &str) -> Result<f64, GeomError> {
+    match (r, d) {
+        (Some(_), Some(_)) => Err(GeomError(format!("give the {what} radius `r` or the diameter `d`, not both"))),
+        (Some(r), None) => Ok(r),
+        (None, Some(d)) => Ok(d / 2.0),
+        (None, None) => Ok(1.0),
+    }
+}
+
+checked_leaf!(Sphere, SphereDef, |s: &SphereDef| Primitive::sphere(radius(s.r, s.d, "sphere")?));
+checked_leaf!(Cuboid, BoxDef, |b: &BoxDef| Primitive::cuboid(b.size.map_or(DVec3::ONE, V3::splat), b.center));
+checked_leaf!(Cylinder, CylinderDef, |c: &CylinderDef| Primitive::cylinder(
+    c.h.unwrap_or(1.0),
+    radius(c.r, c.d, "cylinder")?,
+    c.center
+));
+checked_leaf!(Cone, ConeDef, |c: &ConeDef| Primitive::cone(
+    c.h.unwrap_or(1.0),
+    c.r1.unwrap_or(1.0),
+    c.r2.unwrap_or(0.0),
+    c.center
+));
+
+/// A boolean node whose own placement was validated while parsing.
+#[derive(Debug)]
+struct Bool {
+    def: BoolDef,
+    parent_from_local: DAffine3,
+}
+
+impl<'de> Deserialize<'de> for Bool {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let mut def = BoolDef::deserialize(d)?;
+        let (parent_from_local, name) = def.placement().map_err(|e| de::Error::custom(e.0))?;
+        def.name = name;
+        Ok(Self { def, parent_from_local })
+    }
+}
+
+/// A node of the file, as written.
+#[derive(Debug, Deserialize)]
+enum RawNode {
+    Sphere(Sphere),
+    Box(Cuboid),
+    Cylinder(Cylinder),
+    Cone(Cone),
+    Union(Bool),
+    Intersection(Bool),
+    Difference(Bool),
+}
+
+/// Parses a RON model. `file` names the source in messages.
+///
+/// # Errors
+/// Syntax errors, unknown fields and variants, and out-of-range values, each
+/// with the line and column where the parser found them.
+pub fn parse_ron(file: &str, text: &str) -> Result<Model, Error> {
+    let opts = ron::Options::default().with_recursion_limit(MAX_DEPTH);
+    let raw: RawNode = opts.from_str(text).map_err(|e| {
+        let pos = SourcePos::new(e.span.start.line as u32, e.span.start.col as u32);
+        let msg = match &e.code {
+            ron::Error::ExceededRecursionLimit => format!("the model nests deeper than {MAX_DEPTH} levels"),
+            code => code.to_string(),
+        };
+        Error::at(file, pos, msg)
+    })?;
+    let mut model = Model::new(file);
+    // Convert without recursion: (node, parent index).
+    let mut stack: Vec<(RawNode, Option<usize>)> = vec![(raw, None)];
+    while let Some((mut node, parent)) = stack.pop() {
+        let (kind, parent_from_local, name, children) = match &mut node {
+            RawNode::Sphere(Sphere(l)) | RawNode::Box(Cuboid(l)) | RawNode::Cylinder(Cylinder(l)) | RawNode::Cone(Cone(l)) => {
+                (NodeKind::Primitive(l.prim), l.parent_from_local, l.name.take(), Vec::new())
+            }
+            RawNode::Union(b) => (NodeKind::Bool(BoolOp::Union), b.parent_from_local, b.def.name.take(), std::mem::take(&mut b.def.children)),
+            RawNode::Intersection(b) => (NodeKind::Bool(BoolOp::Intersection), b.parent_from_local, b.def.name.take(), std::mem::take(&mut b.def.children)),
+            RawNode::Difference(b) => (NodeKind::Bool(BoolOp::Difference), b.parent_from_local, b.def.name.take(), std::mem::take(&mut b.def.children)),
+        };
+        let mut n = ModelNode::new(kind, SourcePos::default());
+        n.parent_from_local = parent_from_local;
+        n.name = name;
+        let id = model.push(n);
+        match parent {
+            Some(p) => model.add_child(p, id),
+            None => model.root = Some(id),
+        }
+        // Pushed reversed, so that children pop, and are added, in file order.
+        for c in children.into_iter().rev() {
+            stack.push((c, Some(id)));
+        }
+    }
+    Ok(model)
+}

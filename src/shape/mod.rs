@@ -1,0 +1,119 @@
+//! Primitives in their own local frames: spans, normals and bounds.
+//!
+//! Each primitive answers for a local ray `o + t d` (d need not be unit:
+//! t is the caller's world parameter, since affine maps preserve it). All
+//! four primitives of the kernel are convex, so a ray is inside each of them
+//! along one interval at most; [`LocalSpan`] is that interval with the
+//! surface parts crossed at both ends.
+
+use glam::DVec3;
+
+use crate::aabb::Aabb;
+use crate::model::Primitive;
+use crate::span::Part;
+
+pub mod cone;
+pub mod cuboid;
+pub mod cylinder;
+pub mod quadratic;
+pub mod sphere;
+
+/// The interval where a local ray is inside a primitive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocalSpan {
+    /// Entry parameter.
+    pub t0: f64,
+    /// Surface part crossed on entry.
+    pub p0: Part,
+    /// Exit parameter, `>= t0`.
+    pub t1: f64,
+    /// Surface part crossed on exit.
+    pub p1: Part,
+}
+
+/// Intersects a ray-parameter interval with the slab `lo <= o + t d <= hi`
+/// of one axis, recording which bound was crossed: `lo_part` at the low
+/// bound and `hi_part` at the high one. Returns `None` if it becomes empty.
+#[inline]
+pub(crate) fn clip_slab(
+    span: LocalSpan,
+    o: f64,
+    d: f64,
+    lo: f64,
+    hi: f64,
+    lo_part: Part,
+    hi_part: Part,
+) -> Option<LocalSpan> {
+    let mut s = span;
+    if d == 0.0 {
+        return (lo <= o && o <= hi).then_some(s);
+    }
+    let ta = (lo - o) / d;
+    let tb = (hi - o) / d;
+    let (tn, pn, tf, pf) = if d > 0.0 { (ta, lo_part, tb, hi_part) } else { (tb, hi_part, ta, lo_part) };
+    if tn > s.t0 {
+        s.t0 = tn;
+        s.p0 = pn;
+    }
+    if tf < s.t1 {
+        s.t1 = tf;
+        s.p1 = pf;
+    }
+    (s.t0 <= s.t1).then_some(s)
+}
+
+/// The whole line, as a starting interval for clipping.
+pub(crate) fn everywhere(part: Part) -> LocalSpan {
+    LocalSpan { t0: f64::NEG_INFINITY, p0: part, t1: f64::INFINITY, p1: part }
+}
+
+impl Primitive {
+    /// The interval where the local ray `o + t d` is inside, if any.
+    #[must_use]
+    #[inline]
+    pub fn local_span(&self, o: DVec3, d: DVec3) -> Option<LocalSpan> {
+        match *self {
+            Self::Sphere { r } => sphere::span(r, o, d),
+            Self::Cuboid { min, max } => cuboid::span(min, max, o, d),
+            Self::Cylinder { r, z0, z1 } => cylinder::span(r, z0, z1, o, d),
+            Self::Cone { r0, r1, z0, z1 } => cone::span(r0, r1, z0, z1, o, d),
+        }
+    }
+
+    /// The outward normal (not normalized) at local point `p` on `part`.
+    #[must_use]
+    pub fn local_normal(&self, p: DVec3, part: Part) -> DVec3 {
+        match *self {
+            Self::Sphere { .. } => sphere::normal(p),
+            Self::Cuboid { .. } => cuboid::normal(part),
+            Self::Cylinder { .. } => cylinder::normal(p, part),
+            Self::Cone { r0, r1, z0, z1 } => cone::normal(r0, r1, z0, z1, p, part),
+        }
+    }
+
+    /// The local bounding box.
+    #[must_use]
+    pub fn local_bounds(&self) -> Aabb {
+        match *self {
+            Self::Sphere { r } => Aabb::new(DVec3::splat(-r), DVec3::splat(r)),
+            Self::Cuboid { min, max } => Aabb::new(min, max),
+            Self::Cylinder { r, z0, z1 } => Aabb::new(DVec3::new(-r, -r, z0), DVec3::new(r, r, z1)),
+            Self::Cone { r0, r1, z0, z1 } => {
+                let r = r0.max(r1);
+                Aabb::new(DVec3::new(-r, -r, z0), DVec3::new(r, r, z1))
+            }
+        }
+    }
+
+    /// The exact volume.
+    #[must_use]
+    pub fn volume(&self) -> f64 {
+        use std::f64::consts::PI;
+        match *self {
+            Self::Sphere { r } => 4.0 / 3.0 * PI * r * r * r,
+            Self::Cuboid { min, max } => (max - min).element_product(),
+            Self::Cylinder { r, z0, z1 } => PI * r * r * (z1 - z0),
+            Self::Cone { r0, r1, z0, z1 } => PI * (z1 - z0) / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1),
+        }
+    }
+}

@@ -1,0 +1,337 @@
+//! Spans: the 1-D interval algebra at the heart of ray classification.
+//!
+//! A [`SpanList`] holds the parts of a ray that lie inside a solid. It is
+//! always sorted and disjoint, with gaps and lengths above the tolerance it
+//! was built with. Each end is a [`Hit`]: the ray parameter, the leaf whose
+//! surface was crossed, which part of that surface, and whether the surface
+//! normal must be flipped (surfaces of subtracted operands face inwards).
+//! Normals and texture coordinates are not carried: they are computed later,
+//! only for the hit that is used.
+
+use smallvec::SmallVec;
+
+/// Which part of a primitive's surface a ray crossed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Part {
+    /// The surface of a sphere.
+    Sphere,
+    /// A box face, normal −x.
+    NegX,
+    /// A box face, normal +x.
+    PosX,
+    /// A box face, normal −y.
+    NegY,
+    /// A box face, normal +y.
+    PosY,
+    /// A box face, normal −z.
+    NegZ,
+    /// A box face, normal +z.
+    PosZ,
+    /// The curved side of a cylinder or cone.
+    Side,
+    /// The bottom cap (z = z0) of a cylinder or cone.
+    Bottom,
+    /// The top cap (z = z1) of a cylinder or cone.
+    Top,
+}
+
+impl Part {
+    /// A short human-readable name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sphere => "surface",
+            Self::NegX => "-x face",
+            Self::PosX => "+x face",
+            Self::NegY => "-y face",
+            Self::PosY => "+y face",
+            Self::NegZ => "-z face",
+            Self::PosZ => "+z face",
+            Self::Side => "side",
+            Self::Bottom => "bottom cap",
+            Self::Top => "top cap",
+        }
+    }
+}
+
+/// One end of a span: where the ray crosses a leaf's surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// The ray parameter (a distance, for unit rays).
+    pub t: f64,
+    /// The index of the leaf crossed.
+    pub leaf: u32,
+    /// The part of the leaf's surface crossed.
+    pub part: Part,
+    /// Whether the leaf's outward normal must be reversed to point out of
+    /// the solid (true for surfaces of subtracted operands).
+    pub flip: bool,
+}
+
+impl Hit {
+    /// The same crossing seen from the other side.
+    #[must_use]
+    pub fn flipped(self) -> Self {
+        Self { flip: !self.flip, ..self }
+    }
+}
+
+/// A part of a ray inside a solid, from `enter` to `exit`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Span {
+    /// Where the ray enters.
+    pub enter: Hit,
+    /// Where it leaves.
+    pub exit: Hit,
+}
+
+impl Span {
+    /// The span from `enter` to `exit`.
+    ///
+    /// # Panics
+    /// In debug builds, if `exit.t < enter.t` or either is NaN.
+    #[must_use]
+    pub fn new(enter: Hit, exit: Hit) -> Self {
+        debug_assert!(enter.t <= exit.t, "span ends out of order: {} > {}", enter.t, exit.t);
+        Self { enter, exit }
+    }
+
+    /// `exit.t - enter.t`.
+    #[must_use]
+    pub fn len(&self) -> f64 {
+        self.exit.t - self.enter.t
+    }
+}
+
+/// Storage for spans: a few inline, more on the heap.
+pub type SpanVec = SmallVec<[Span; 4]>;
+
+/// A sorted, disjoint list of spans, regularized at a tolerance: no gap and
+/// no span is shorter than the tolerance it was built with.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SpanList {
+    spans: SpanVec,
+}
+
+impl SpanList {
+    /// The empty list.
+    #[must_use]
+    pub fn new() -> Self {
+        Self { spans: SmallVec::new() }
+    }
+
+    /// A list of one span, or the empty list if it is not longer than `eps`.
+    #[must_use]
+    pub fn single(span: Span, eps: f64) -> Self {
+        let mut spans = SmallVec::new();
+        if span.len() > eps {
+            spans.push(span);
+        }
+        Self { spans }
+    }
+
+    /// A list from spans in any order, possibly overlapping: they are sorted,
+    /// merged and regularized at `eps`.
+    #[must_use]
+    pub fn from_unsorted(mut raw: Vec<Span>, eps: f64) -> Self {
+        raw.retain(|s| s.enter.t <= s.exit.t);
+        raw.sort_by(|a, b| a.enter.t.total_cmp(&b.enter.t));
+        let mut out = Self::new();
+        for s in raw {
+            out.push_raw(s, eps);
+        }
+        out.drop_short(eps);
+        out
+    }
+
+    /// The spans, sorted and disjoint.
+    #[must_use]
+    pub fn as_slice(&self) -> &[Span] {
+        &self.spans
+    }
+
+    /// Whether the ray is nowhere inside.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.spans.is_empty()
+    }
+
+    /// How many spans.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.spans.len()
+    }
+
+    /// The total length of the spans.
+    #[must_use]
+    pub fn total_len(&self) -> f64 {
+        self.spans.iter().map(Span::len).sum()
+    }
+
+    /// `[first enter, last exit]`, or `None` when empty.
+    #[must_use]
+    pub fn extent(&self) -> Option<(f64, f64)> {
+        Some((self.spans.first()?.enter.t, self.spans.last()?.exit.t))
+    }
+
+    /// Checks the invariants: sorted, disjoint, gaps and lengths above `eps`.
+    #[must_use]
+    pub fn is_regular(&self, eps: f64) -> bool {
+        self.spans.iter().all(|s| s.len() > eps && !s.enter.t.is_nan() && !s.exit.t.is_nan())
+            && self.spans.windows(2).all(|w| w[1].enter.t - w[0].exit.t > eps)
+    }
+
+    /// Appends a span that starts at or after every span already held,
+    /// fusing it with the last one when the gap is at most `eps`.
+    fn push_raw(&mut self, s: Span, eps: f64) {
+        if let Some(last) = self.spans.last_mut() {
+            if s.enter.t - last.exit.t <= eps {
+                if s.exit.t > last.exit.t {
+                    last.exit = s.exit;
+                }
+                return;
+            }
+        }
+        self.spans.push(s);
+    }
+
+    fn drop_short(&mut self, eps: f64) {
+        self.spans.retain(|s| s.len() > eps);
+    }
+
+    /// The union, regularized at `eps`.
+    #[must_use]
+    pub fn union(&self, other: &Self, eps: f64) -> Self {
+        if other.is_empty() {
+            return self.clone();
+        }
+        if self.is_empty() {
+            return other.clone();
+        }
+        combine(&self.spans, &other.spans, |a, b| a || b, false, eps)
+    }
+
+    /// The intersection, regularized at `eps`.
+    #[must_use]
+    pub fn intersection(&self, other: &Self, eps: f64) -> Self {
+        if self.is_empty() || other.is_empty() {
+            return Self::new();
+        }
+        combine(&self.spans, &other.spans, |a, b| a && b, false, eps)
+    }
+
+    /// The difference `self − other`, regularized at `eps`. Ends that come
+    /// from `other` are flipped: they bound the result from the outside of
+    /// `other`.
+    #[must_use]
+    pub fn difference(&self, other: &Self, eps: f64) -> Self {
+        if self.is_empty() || other.is_empty() {
+            return self.clone();
+        }
+        combine(&self.spans, &other.spans, |a, b| a && !b, true, eps)
+    }
+
+    /// Keeps only the spans that reach into `[lo, hi]` (ends outside the
+    /// window are kept as they are: they are exact).
+    pub fn cull(&mut self, lo: f64, hi: f64) {
+        self.spans.retain(|s| s.exit.t >= lo && s.enter.t <= hi);
+    }
+}
+
+/// A sweep over the ends of two sorted disjoint lists, emitting the spans
+/// where `op(inside a, inside b)` holds. At equal t, entries are handled
+/// before exits, so that touching spans of a union never open a gap.
+fn combine(a: &[Span], b: &[Span], op: impl Fn(bool, bool) -> bool, flip_b: bool, eps: f64) -> SpanList {
+    let mut out = SpanList::new();
+    let (mut i, mut j) = (0, 0);
+    let (mut in_a, mut in_b) = (false, false);
+    let mut start: Option<Hit> = None;
+    let next = |list: &[Span], k: usize, inside: bool| -> Option<Hit> {
+        list.get(k).map(|s| if inside { s.exit } else { s.enter })
+    };
+    loop {
+        let ha = next(a, i, in_a);
+        let hb = next(b, j, in_b);
+        let take_a = match (ha, hb) {
+            (None, None) => break,
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (Some(x), Some(y)) => {
+                // Entries before exits at equal t.
+                x.t < y.t || (x.t == y.t && (!in_a || in_b))
+            }
+        };
+        let before = op(in_a, in_b);
+        let hit = if take_a {
+            let h = ha.expect("checked above");
+            if in_a {
+                i += 1;
+            }
+            in_a = !in_a;
+            h
+        } else {
+            let h = hb.expect("checked above");
+            if in_b {
+                j += 1;
+            }
+            in_b = !in_b;
+            if flip_b { h.flipped() } else { h }
+        };
+        let after = op(in_a, in_b);
+        if before != after {
+            if after {
+                start = Some(hit);
+            } else if let Some(s) = start.take() {
+                out.push_raw(Span::new(s, hit), eps);
+            }
+        }
+    }
+    out.drop_short(eps);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn h(t: f64, leaf: u32) -> Hit {
+        Hit { t, leaf, part: Part::Sphere, flip: false }
+    }
+    fn list(v: &[(f64, f64)], leaf: u32) -> SpanList {
+        SpanList::from_unsorted(v.iter().map(|&(a, b)| Span::new(h(a, leaf), h(b, leaf))).collect(), 1e-9)
+    }
+    fn ts(l: &SpanList) -> Vec<(f64, f64)> {
+        l.as_slice().iter().map(|s| (s.enter.t, s.exit.t)).collect()
+    }
+
+    #[test]
+    fn touching_union_fuses() {
+        let u = list(&[(0.0, 1.0)], 0).union(&list(&[(1.0 + 1e-12, 2.0)], 1), 1e-9);
+        assert_eq!(ts(&u), vec![(0.0, 2.0)]);
+    }
+
+    #[test]
+    fn self_difference_is_empty() {
+        let a = list(&[(0.0, 1.0), (2.0, 3.0)], 0);
+        let b = list(&[(1e-15, 1.0 - 1e-15), (2.0, 3.0 + 1e-13)], 1);
+        assert!(a.difference(&b, 1e-9).is_empty());
+    }
+
+    #[test]
+    fn difference_flips_cutter_ends() {
+        let d = list(&[(0.0, 3.0)], 0).difference(&list(&[(1.0, 2.0)], 1), 1e-9);
+        assert_eq!(ts(&d), vec![(0.0, 1.0), (2.0, 3.0)]);
+        let s = d.as_slice();
+        assert!(!s[0].enter.flip && s[0].exit.flip && s[1].enter.flip && !s[1].exit.flip);
+        assert_eq!((s[0].exit.leaf, s[1].enter.leaf), (1, 1));
+    }
+
+    #[test]
+    fn intersection_picks_inner_ends() {
+        let i = list(&[(0.0, 2.0), (3.0, 5.0)], 0).intersection(&list(&[(1.0, 4.0)], 1), 1e-9);
+        assert_eq!(ts(&i), vec![(1.0, 2.0), (3.0, 4.0)]);
+        assert_eq!(i.as_slice()[0].enter.leaf, 1);
+        assert_eq!(i.as_slice()[0].exit.leaf, 0);
+    }
+}
