@@ -74,7 +74,15 @@ impl BenchResult {
 /// Classifies every primary ray of a `w × h` image (first hit: the spans
 /// over `[0, ∞)`), `runs` times, on `threads` threads; keeps the best time.
 #[must_use]
-pub fn primary_rays(name: &str, solid: &Solid, cam: &BenchCamera, w: u32, h: u32, threads: usize, runs: u32) -> BenchResult {
+pub fn primary_rays(
+    name: &str,
+    solid: &Solid,
+    cam: &BenchCamera,
+    w: u32,
+    h: u32,
+    threads: usize,
+    runs: u32,
+) -> BenchResult {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
     let mut best = f64::INFINITY;
     let mut hits = 0;
@@ -139,9 +147,5 @@ pub fn sphere_union(n: usize) -> Model {
 }
 
 /// The camera used for the sphere unions: looking at the cube from outside.
-pub const SPHERES_CAMERA: BenchCamera = BenchCamera {
-    eye: DVec3::new(2.5, -4.0, 2.0),
-    look_at: DVec3::ZERO,
-    up: DVec3::Z,
-    hfov_deg: 40.0,
-};
+pub const SPHERES_CAMERA: BenchCamera =
+    BenchCamera { eye: DVec3::new(2.5, -4.0, 2.0), look_at: DVec3::ZERO, up: DVec3::Z, hfov_deg: 40.0 };

@@ -111,13 +111,14 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                         .ok_or_else(|| Error::Usage("--dir must be a non-zero direction".into()))?;
                     print_ray(&solid, &ray, json, out)
                 }
-                (None, None, Some(file)) => {
-                    for_each_line(&file, 6, |nums, _| {
-                        let ray = Ray::try_new(DVec3::new(nums[0], nums[1], nums[2]), DVec3::new(nums[3], nums[4], nums[5]))
-                            .ok_or("the direction must not be zero")?;
-                        print_ray(&solid, &ray, json, out).map_err(|e| e.to_string())
-                    })
-                }
+                (None, None, Some(file)) => for_each_line(&file, 6, |nums, _| {
+                    let ray = Ray::try_new(
+                        DVec3::new(nums[0], nums[1], nums[2]),
+                        DVec3::new(nums[3], nums[4], nums[5]),
+                    )
+                    .ok_or("the direction must not be zero")?;
+                    print_ray(&solid, &ray, json, out).map_err(|e| e.to_string())
+                }),
                 _ => Err(Error::Usage("give either --origin and --dir, or --rays FILE".into())),
             }
         }
@@ -141,7 +142,9 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             };
             writeln!(out, "{line}").map_err(stdout_err)
         }
-        Some(Command::Bench { width, height, runs, model }) => run_bench(width, height, runs, model.as_deref(), out),
+        Some(Command::Bench { width, height, runs, model }) => {
+            run_bench(width, height, runs, model.as_deref(), out)
+        }
     }
 }
 
@@ -180,7 +183,8 @@ fn g(x: f64) -> String {
 
 fn parse_vec3(flag: &str, s: &str) -> Result<DVec3> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let nums: Vec<f64> = parts.iter().filter_map(|p| p.parse().ok()).filter(|x: &f64| x.is_finite()).collect();
+    let nums: Vec<f64> =
+        parts.iter().filter_map(|p| p.parse().ok()).filter(|x: &f64| x.is_finite()).collect();
     if parts.len() != 3 || nums.len() != 3 {
         return Err(Error::Usage(format!("{flag} expects three finite numbers X,Y,Z, found `{s}`")));
     }
@@ -225,7 +229,8 @@ fn for_each_line(
             }
         }
         if nums.len() < n {
-            let end = SourcePos::new(lineno, col.max(u32::try_from(body.chars().count() + 1).unwrap_or(u32::MAX)));
+            let end =
+                SourcePos::new(lineno, col.max(u32::try_from(body.chars().count() + 1).unwrap_or(u32::MAX)));
             return Err(Error::at(&name, end, format!("expected {n} numbers, found {}", nums.len())));
         }
         f(&nums, last).map_err(|m| Error::at(&name, SourcePos::new(lineno, 1), m))?;
@@ -284,7 +289,8 @@ fn segment_json(solid: &Solid, ray: &Ray, s: &Segment) -> Value {
 fn print_ray(solid: &Solid, ray: &Ray, json_out: bool, out: &mut dyn Write) -> Result<()> {
     let segs = solid.segments(ray);
     let text = if json_out {
-        json!({"segments": segs.iter().map(|s| segment_json(solid, ray, s)).collect::<Vec<_>>()}).to_string() + "\n"
+        json!({"segments": segs.iter().map(|s| segment_json(solid, ray, s)).collect::<Vec<_>>()}).to_string()
+            + "\n"
     } else {
         let mut t = format!(
             "Origin ({}, {}, {})  Direction ({}, {}, {})\n",
@@ -298,9 +304,14 @@ fn print_ray(solid: &Solid, ray: &Ray, json_out: bool, out: &mut dyn Write) -> R
         if segs.is_empty() {
             t += "    (no hit)\n";
         } else {
-            t += &format!("    {:>12} {:>12} {:>12}  {:<28} {:<28}\n", "In", "Out", "Thickness", "Entered", "Left");
+            t += &format!(
+                "    {:>12} {:>12} {:>12}  {:<28} {:<28}\n",
+                "In", "Out", "Thickness", "Entered", "Left"
+            );
             for s in &segs {
-                let name = |h: &crate::span::Hit| format!("{} ({})", solid.leaves()[h.leaf as usize].label, h.part.name());
+                let name = |h: &crate::span::Hit| {
+                    format!("{} ({})", solid.leaves()[h.leaf as usize].label, h.part.name())
+                };
                 t += &format!(
                     "    {:>12} {:>12} {:>12}  {:<28} {:<28}\n",
                     g(s.t_in()),
@@ -358,13 +369,27 @@ fn run_bench(width: u32, height: u32, runs: u32, model: Option<&Path>, out: &mut
     };
     writeln!(out, "primary-ray classification at {width}x{height}, best of {runs}").map_err(stdout_err)?;
     for threads in [1, cores] {
-        report(bench::primary_rays("bench1 (CAD scene)", &solid, &BenchCamera::BENCH1, width, height, threads, runs), out)?;
+        report(
+            bench::primary_rays(
+                "bench1 (CAD scene)",
+                &solid,
+                &BenchCamera::BENCH1,
+                width,
+                height,
+                threads,
+                runs,
+            ),
+            out,
+        )?;
     }
     for n in [10, 100, 1000, 10_000] {
         let s = Solid::build(&bench::sphere_union(n))?;
         for threads in [1, cores] {
             let name = format!("union of {n} spheres");
-            report(bench::primary_rays(&name, &s, &bench::SPHERES_CAMERA, width, height, threads, runs), out)?;
+            report(
+                bench::primary_rays(&name, &s, &bench::SPHERES_CAMERA, width, height, threads, runs),
+                out,
+            )?;
         }
     }
     Ok(())

@@ -190,8 +190,7 @@ impl Solid {
             let color = m.color.or(color);
             match m.kind {
                 NodeKind::Primitive(prim) => {
-                    check_invertible(&world_from_local)
-                        .map_err(|e| Error::at(&model.source, m.pos, e.0))?;
+                    check_invertible(&world_from_local).map_err(|e| Error::at(&model.source, m.pos, e.0))?;
                     let local_from_world = world_from_local.inverse();
                     let id = leaves.len() as u32;
                     let kind = prim.kind_name();
@@ -224,7 +223,13 @@ impl Solid {
                     let named = if m.name.is_some() { Some(node) } else { named };
                     // Push in reverse so that children pop in file order.
                     for &c in m.children.iter().rev() {
-                        stack.push(Down { node: c, world_from_parent: world_from_local, named, color, depth: depth + 1 });
+                        stack.push(Down {
+                            node: c,
+                            world_from_parent: world_from_local,
+                            named,
+                            color,
+                            depth: depth + 1,
+                        });
                     }
                 }
             }
@@ -260,7 +265,13 @@ impl Solid {
         if let Some(r) = root {
             // Breadth-first by levels keeps each node's children contiguous.
             let mut queue = std::collections::VecDeque::new();
-            nodes.push(Node { kind: pending[r as usize].kind, first: 0, count: 0, bounds: bounds.inflate(tol.linear), bvh: None });
+            nodes.push(Node {
+                kind: pending[r as usize].kind,
+                first: 0,
+                count: 0,
+                bounds: bounds.inflate(tol.linear),
+                bvh: None,
+            });
             queue.push_back((r, 0usize, 1usize));
             while let Some((p, at, depth)) = queue.pop_front() {
                 tree_depth = tree_depth.max(depth);
@@ -271,7 +282,13 @@ impl Solid {
                     let pc = &pending[c as usize];
                     children.push(nodes.len() as u32);
                     queue.push_back((c, nodes.len(), depth + 1));
-                    nodes.push(Node { kind: pc.kind, first: 0, count: 0, bounds: pc.bounds.inflate(tol.linear), bvh: None });
+                    nodes.push(Node {
+                        kind: pc.kind,
+                        first: 0,
+                        count: 0,
+                        bounds: pc.bounds.inflate(tol.linear),
+                        bvh: None,
+                    });
                 }
             }
         }
@@ -375,7 +392,9 @@ impl Solid {
                 continue;
             };
             let Some(f) = scratch.stack.last_mut() else { return v };
-            let Kind::Bool(op) = self.nodes[f.node as usize].kind else { unreachable!("only booleans push frames") };
+            let Kind::Bool(op) = self.nodes[f.node as usize].kind else {
+                unreachable!("only booleans push frames")
+            };
             let first = f.next == f.start;
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
                 f.acc = v;
@@ -407,7 +426,15 @@ impl Solid {
     /// for a leaf, a bounding-box miss or a union none of whose children
     /// the ray meets; otherwise pushes a frame and returns None.
     #[inline]
-    fn enter(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64, scratch: &mut Scratch) -> Option<SpanList> {
+    fn enter(
+        &self,
+        id: u32,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        eps: f64,
+        scratch: &mut Scratch,
+    ) -> Option<SpanList> {
         let node = &self.nodes[id as usize];
         let Some((lo, hi)) = node.bounds.clip(ray, lo, hi) else {
             return Some(SpanList::new());
@@ -422,9 +449,9 @@ impl Solid {
                 let start = scratch.cands.len();
                 match node.bvh {
                     Some(root) => self.bvh_candidates(root, ray, lo, hi, scratch),
-                    None => scratch
-                        .cands
-                        .extend_from_slice(&self.children[node.first as usize..(node.first + node.count) as usize]),
+                    None => scratch.cands.extend_from_slice(
+                        &self.children[node.first as usize..(node.first + node.count) as usize],
+                    ),
                 }
                 let end = scratch.cands.len();
                 if end == start {
@@ -452,7 +479,9 @@ impl Solid {
                 stack.push(n.first);
                 stack.push(n.first + 1);
             } else {
-                scratch.cands.extend_from_slice(&self.bvh_items[n.first as usize..(n.first + n.count) as usize]);
+                scratch
+                    .cands
+                    .extend_from_slice(&self.bvh_items[n.first as usize..(n.first + n.count) as usize]);
             }
         }
     }
@@ -562,7 +591,13 @@ fn build_bvh(items: Vec<(u32, Aabb)>, nodes: &mut Vec<BvhNode>, out: &mut Vec<u3
             b.union(&Aabb::new(c, c))
         });
         let ext = cb.max - cb.min;
-        let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+        let axis = if ext.x >= ext.y && ext.x >= ext.z {
+            0
+        } else if ext.y >= ext.z {
+            1
+        } else {
+            2
+        };
         let mid = items.len() / 2;
         items.select_nth_unstable_by(mid, |a, b| a.1.center()[axis].total_cmp(&b.1.center()[axis]));
         let right = items.split_off(mid);

@@ -180,7 +180,7 @@ where
     done.sort_by(|x, y| x.0.total_cmp(&y.0));
     done.dedup_by_key(|p| p.1);
     total.sig = done.iter().fold(0x5EED, |h, p| mix(h, p.1));
-        total
+    total
 }
 
 /// Adds the bands' trapezoid values and their rigorous error bounds.
@@ -226,7 +226,11 @@ fn tanh_sinh<F: Fn(f64) -> Sample + Sync>(
     let c = 0.5 * (a + b);
     let hw = 0.5 * (b - a);
     if b - a <= run.w {
-        return PieceOutcome::Done(Estimate { value: (b - a) * rep.1.value, err: (b - a) * run.bound, ..Estimate::default() });
+        return PieceOutcome::Done(Estimate {
+            value: (b - a) * rep.1.value,
+            err: (b - a) * run.bound,
+            ..Estimate::default()
+        });
     }
     let mut sum = 0.0; // Σ w f over all nodes so far (without the step h)
     let mut err_sum = 0.0; // Σ w err

@@ -2,17 +2,17 @@
 #![warn(missing_docs)]
 
 pub mod aabb;
-pub mod error;
-pub mod model;
-pub mod ray;
-pub mod scene;
-pub mod tol;
-pub mod transform;
-pub mod csg;
-pub mod shape;
-pub mod span;
-pub mod integrate;
-pub mod query;
-pub mod load;
 pub mod bench;
 pub mod cli;
+pub mod csg;
+pub mod error;
+pub mod integrate;
+pub mod load;
+pub mod model;
+pub mod query;
+pub mod ray;
+pub mod scene;
+pub mod shape;
+pub mod span;
+pub mod tol;
+pub mod transform;

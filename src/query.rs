@@ -145,7 +145,8 @@ impl Solid {
         let line_at = |x: f64, y: f64| -> Sample {
             let ray = Ray::new(DVec3::new(x, y, zc), DVec3::Z);
             let spans: SpanList = self.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
-            let sig = spans.as_slice().iter().fold(0x5EED, |h, s| mix(mix(h, hit_key(&s.enter)), hit_key(&s.exit)));
+            let sig =
+                spans.as_slice().iter().fold(0x5EED, |h, s| mix(mix(h, hit_key(&s.enter)), hit_key(&s.exit)));
             Sample { value: spans.total_len(), err: 0.0, sig }
         };
         let y_hints: Vec<f64> =

@@ -10,11 +10,7 @@ use crate::error::GeomError;
 use crate::tol::SINGULAR_REL;
 
 fn finite3(what: &str, v: DVec3) -> Result<(), GeomError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(GeomError(format!("{what} must be finite, found {v}")))
-    }
+    if v.is_finite() { Ok(()) } else { Err(GeomError(format!("{what} must be finite, found {v}"))) }
 }
 
 /// Sine and cosine of an angle in degrees, exact at multiples of 30° and 45°
@@ -112,8 +108,7 @@ pub fn mirror(n: DVec3) -> Result<DAffine3, GeomError> {
     let Some(u) = n.try_normalize() else {
         return Err(GeomError("mirror normal must not be zero".into()));
     };
-    let m = DMat3::IDENTITY
-        - DMat3::from_cols(u * u.x, u * u.y, u * u.z) * 2.0;
+    let m = DMat3::IDENTITY - DMat3::from_cols(u * u.x, u * u.y, u * u.z) * 2.0;
     Ok(DAffine3::from_mat3(m))
 }
 

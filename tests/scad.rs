@@ -692,7 +692,12 @@ fn deep_expressions_are_limited() {
     );
     // Arithmetic on the deepest vectors allowed is fine; only the type is wrong.
     let deepest = format!("{}1{}", "[".repeat(MAX_EXPR_DEPTH), "]".repeat(MAX_EXPR_DEPTH));
-    fails_at(&format!("sphere(-2 * {deepest} + {deepest});"), 1, 8, "must be a number, found a vector of length 1");
+    fails_at(
+        &format!("sphere(-2 * {deepest} + {deepest});"),
+        1,
+        8,
+        "must be a number, found a vector of length 1",
+    );
     // Signs are read in a loop, not by recursion.
     assert_eq!(prim(&format!("sphere({}2);", "-".repeat(100_000))), Primitive::Sphere { r: 2.0 });
     let long_sum = format!("sphere(1{});", " + 1".repeat(100_000));

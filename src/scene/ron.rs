@@ -46,7 +46,9 @@ impl V3 {
     fn vector(self, what: &str) -> Result<DVec3, GeomError> {
         match self {
             Self::Vec(v) => Ok(v),
-            Self::Scalar(x) => Err(GeomError(format!("{what} must be a vector (x, y, z), found the number {x}"))),
+            Self::Scalar(x) => {
+                Err(GeomError(format!("{what} must be a vector (x, y, z), found the number {x}")))
+            }
         }
     }
     fn splat(self) -> DVec3 {
@@ -101,9 +103,9 @@ struct AxisAngle {
 /// combine `flatten` with `deny_unknown_fields`).
 macro_rules! node_struct {
     ($(#[$m:meta])* $name:ident { $($(#[$fm:meta])* $field:ident : $ty:ty),* $(,)? }) => {
-        $(#[$m])*
         #[derive(Debug, Default, Deserialize)]
         #[serde(deny_unknown_fields)]
+        $(#[$m])*
         struct $name {
             $($(#[$fm])* $field: $ty,)*
             #[serde(default)] name: Option<String>,
@@ -131,21 +133,21 @@ macro_rules! node_struct {
     };
 }
 
-node_struct!(SphereDef { #[serde(default)] r: Option<f64>, #[serde(default)] d: Option<f64> });
-node_struct!(BoxDef { #[serde(default)] size: Option<V3>, #[serde(default)] center: bool });
-node_struct!(CylinderDef {
+node_struct!(#[serde(rename = "Sphere")] SphereDef { #[serde(default)] r: Option<f64>, #[serde(default)] d: Option<f64> });
+node_struct!(#[serde(rename = "Box")] BoxDef { #[serde(default)] size: Option<V3>, #[serde(default)] center: bool });
+node_struct!(#[serde(rename = "Cylinder")] CylinderDef {
     #[serde(default)] h: Option<f64>,
     #[serde(default)] r: Option<f64>,
     #[serde(default)] d: Option<f64>,
     #[serde(default)] center: bool,
 });
-node_struct!(ConeDef {
+node_struct!(#[serde(rename = "Cone")] ConeDef {
     #[serde(default)] h: Option<f64>,
     #[serde(default)] r1: Option<f64>,
     #[serde(default)] r2: Option<f64>,
     #[serde(default)] center: bool,
 });
-node_struct!(BoolDef { #[serde(default)] children: Vec<RawNode> });
+node_struct!(#[serde(rename = "Boolean")] BoolDef { #[serde(default)] children: Vec<RawNode> });
 
 impl Drop for BoolDef {
     /// Drops deep trees without recursion.
@@ -168,7 +170,11 @@ struct Leaf {
     name: Option<String>,
 }
 
-fn leaf<T>(def: &T, prim: Result<Primitive, GeomError>, placement: impl Fn(&T) -> Result<(DAffine3, Option<String>), GeomError>) -> Result<Leaf, GeomError> {
+fn leaf<T>(
+    def: &T,
+    prim: Result<Primitive, GeomError>,
+    placement: impl Fn(&T) -> Result<(DAffine3, Option<String>), GeomError>,
+) -> Result<Leaf, GeomError> {
     let (parent_from_local, name) = placement(def)?;
     Ok(Leaf { prim: prim?, parent_from_local, name })
 }
@@ -189,7 +195,9 @@ macro_rules! checked_leaf {
 
 fn radius(r: Option<f64>, d: Option<f64>, what: &str) -> Result<f64, GeomError> {
     match (r, d) {
-        (Some(_), Some(_)) => Err(GeomError(format!("give the {what} radius `r` or the diameter `d`, not both"))),
+        (Some(_), Some(_)) => {
+            Err(GeomError(format!("give the {what} radius `r` or the diameter `d`, not both")))
+        }
         (Some(r), None) => Ok(r),
         (None, Some(d)) => Ok(d / 2.0),
         (None, None) => Ok(1.0),
@@ -228,6 +236,7 @@ impl<'de> Deserialize<'de> for Bool {
 
 /// A node of the file, as written.
 #[derive(Debug, Deserialize)]
+#[serde(rename = "Node")]
 enum RawNode {
     Sphere(Sphere),
     Box(Cuboid),
@@ -244,7 +253,10 @@ enum RawNode {
 /// Syntax errors, unknown fields and variants, and out-of-range values, each
 /// with the line and column where the parser found them.
 pub fn parse_ron(file: &str, text: &str) -> Result<Model, Error> {
-    let opts = ron::Options::default().with_recursion_limit(MAX_DEPTH);
+    let opts = ron::Options::default()
+        .with_recursion_limit(MAX_DEPTH)
+        .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     let raw: RawNode = opts.from_str(text).map_err(|e| {
         let pos = SourcePos::new(e.span.start.line as u32, e.span.start.col as u32);
         let msg = match &e.code {
@@ -258,12 +270,30 @@ pub fn parse_ron(file: &str, text: &str) -> Result<Model, Error> {
     let mut stack: Vec<(RawNode, Option<usize>)> = vec![(raw, None)];
     while let Some((mut node, parent)) = stack.pop() {
         let (kind, parent_from_local, name, children) = match &mut node {
-            RawNode::Sphere(Sphere(l)) | RawNode::Box(Cuboid(l)) | RawNode::Cylinder(Cylinder(l)) | RawNode::Cone(Cone(l)) => {
+            RawNode::Sphere(Sphere(l))
+            | RawNode::Box(Cuboid(l))
+            | RawNode::Cylinder(Cylinder(l))
+            | RawNode::Cone(Cone(l)) => {
                 (NodeKind::Primitive(l.prim), l.parent_from_local, l.name.take(), Vec::new())
             }
-            RawNode::Union(b) => (NodeKind::Bool(BoolOp::Union), b.parent_from_local, b.def.name.take(), std::mem::take(&mut b.def.children)),
-            RawNode::Intersection(b) => (NodeKind::Bool(BoolOp::Intersection), b.parent_from_local, b.def.name.take(), std::mem::take(&mut b.def.children)),
-            RawNode::Difference(b) => (NodeKind::Bool(BoolOp::Difference), b.parent_from_local, b.def.name.take(), std::mem::take(&mut b.def.children)),
+            RawNode::Union(b) => (
+                NodeKind::Bool(BoolOp::Union),
+                b.parent_from_local,
+                b.def.name.take(),
+                std::mem::take(&mut b.def.children),
+            ),
+            RawNode::Intersection(b) => (
+                NodeKind::Bool(BoolOp::Intersection),
+                b.parent_from_local,
+                b.def.name.take(),
+                std::mem::take(&mut b.def.children),
+            ),
+            RawNode::Difference(b) => (
+                NodeKind::Bool(BoolOp::Difference),
+                b.parent_from_local,
+                b.def.name.take(),
+                std::mem::take(&mut b.def.children),
+            ),
         };
         let mut n = ModelNode::new(kind, SourcePos::default());
         n.parent_from_local = parent_from_local;

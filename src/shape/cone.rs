@@ -30,7 +30,11 @@ pub fn span(r0: f64, r1: f64, z0: f64, z1: f64, o: DVec3, d: DVec3) -> Option<Lo
             [(c <= 0.0).then(|| everywhere(Part::Side)), None]
         } else {
             let t = -c / (2.0 * b);
-            if b > 0.0 { [Some(side(f64::NEG_INFINITY, t)), None] } else { [Some(side(t, f64::INFINITY)), None] }
+            if b > 0.0 {
+                [Some(side(f64::NEG_INFINITY, t)), None]
+            } else {
+                [Some(side(t, f64::INFINITY)), None]
+            }
         }
     } else {
         match quadratic::roots(a, b, c) {

@@ -5,7 +5,8 @@ use glam::DVec3;
 use super::{LocalSpan, clip_slab, everywhere};
 use crate::span::Part;
 
-const FACES: [(Part, Part); 3] = [(Part::NegX, Part::PosX), (Part::NegY, Part::PosY), (Part::NegZ, Part::PosZ)];
+const FACES: [(Part, Part); 3] =
+    [(Part::NegX, Part::PosX), (Part::NegY, Part::PosY), (Part::NegZ, Part::PosZ)];
 
 /// The interval where `o + t d` is inside the box (the slab method), with
 /// the faces crossed. A ray in the plane of a face counts as inside the
