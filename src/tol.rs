@@ -39,10 +39,11 @@ pub const COORD_ULPS: f64 = 64.0;
 /// swamp [`REL_MODEL`].
 pub const SINGULAR_REL: f64 = 1e-12;
 
-/// A quadratic with `|a|` below this fraction of its other coefficients'
-/// scale is treated as linear. Reason: its second root lies beyond
-/// `1/LINEAR_REL` ray lengths and the division by `a` would overflow.
-pub const LINEAR_REL: f64 = 1e-14;
+/// A squared length below which a ray direction's projection counts as
+/// zero (the ray is parallel to an axis). Reason: dividing by anything
+/// smaller overflows; a unit ray mapped by a valid transform never gets
+/// this small unless it is parallel.
+pub const PARALLEL_SQ: f64 = 1e-300;
 
 /// The tolerances of one model.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -4,6 +4,7 @@ use glam::{DVec2, DVec3};
 
 use super::{LocalSpan, clip_slab, everywhere};
 use crate::span::Part;
+use crate::tol::PARALLEL_SQ;
 
 /// The interval where `o + t d` is inside the cylinder.
 ///
@@ -15,7 +16,7 @@ use crate::span::Part;
 pub fn span(r: f64, z0: f64, z1: f64, o: DVec3, d: DVec3) -> Option<LocalSpan> {
     let (oxy, dxy) = (DVec2::new(o.x, o.y), DVec2::new(d.x, d.y));
     let a = dxy.length_squared();
-    let side = if a <= f64::MIN_POSITIVE {
+    let side = if a <= PARALLEL_SQ {
         if oxy.length_squared() > r * r {
             return None;
         }
