@@ -31,8 +31,8 @@ impl fmt::Display for SourcePos {
 /// An error that stops a model from loading or a query from running.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    /// Bad input at a known place in a named file.
-    #[error("{file}:{pos}: {message}")]
+    /// Bad input at a known place in a named file (line 0: place unknown).
+    #[error("{}", located(file, pos, message))]
     At {
         /// The file (or `<stdin>`).
         file: String,
@@ -53,6 +53,10 @@ pub enum Error {
     /// (for example an unknown file extension or a bad command-line value).
     #[error("{0}")]
     Usage(String),
+}
+
+fn located(file: &str, pos: &SourcePos, message: &str) -> String {
+    if pos.line == 0 { format!("{file}: {message}") } else { format!("{file}:{pos}: {message}") }
 }
 
 impl Error {
