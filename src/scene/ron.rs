@@ -91,6 +91,43 @@ impl<'de> Deserialize<'de> for V3 {
     }
 }
 
+/// `N` numbers written `(a, b, ..)` or `[a, b, ..]`; `Rows<Row<4>>` is a
+/// matrix given by rows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Seq<T, const N: usize>([T; N]);
+
+impl<T: Default + Copy, const N: usize> Default for Seq<T, N> {
+    fn default() -> Self {
+        Self([T::default(); N])
+    }
+}
+
+impl<'de, T: Deserialize<'de> + Copy + Default, const N: usize> Deserialize<'de> for Seq<T, N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T, const N: usize>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de> + Copy + Default, const N: usize> Visitor<'de> for V<T, N> {
+            type Value = Seq<T, N>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                write!(f, "a list of {N} elements")
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut v = [T::default(); N];
+                for (i, slot) in v.iter_mut().enumerate() {
+                    *slot = seq.next_element()?.ok_or_else(|| de::Error::invalid_length(i, &self))?;
+                }
+                if seq.next_element::<T>()?.is_some() {
+                    return Err(de::Error::invalid_length(N + 1, &self));
+                }
+                Ok(Seq(v))
+            }
+        }
+        d.deserialize_any(V(std::marker::PhantomData))
+    }
+}
+
+/// A 4×4 matrix by rows.
+type Matrix = Seq<Seq<f64, 4>, 4>;
+
 /// `rotate_about: (axis: (x, y, z), angle: degrees)`.
 #[derive(Clone, Copy, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -109,7 +146,7 @@ macro_rules! node_struct {
         struct $name {
             $($(#[$fm])* $field: $ty,)*
             #[serde(default)] name: Option<String>,
-            #[serde(default)] matrix: Option<[[f64; 4]; 4]>,
+            #[serde(default)] matrix: Option<Matrix>,
             #[serde(default)] scale: Option<V3>,
             #[serde(default)] mirror: Option<V3>,
             #[serde(default)] rotate: Option<V3>,
@@ -119,7 +156,7 @@ macro_rules! node_struct {
         impl $name {
             fn placement(&self) -> Result<(DAffine3, Option<String>), GeomError> {
                 let mut a = DAffine3::IDENTITY;
-                if let Some(m) = self.matrix { a = transform::from_rows(m)? * a; }
+                if let Some(m) = self.matrix { a = transform::from_rows(m.0.map(|r| r.0))? * a; }
                 if let Some(s) = self.scale { a = transform::scale(s.splat())? * a; }
                 if let Some(n) = self.mirror { a = transform::mirror(n.vector("mirror")?)? * a; }
                 if let Some(r) = self.rotate { a = transform::rotate_xyz(r.vector("rotate")?)? * a; }
