@@ -89,30 +89,19 @@ impl Aabb {
 
     /// The parameter range `[t0, t1]` where `ray` is inside the box, clipped
     /// to `[lo, hi]`; `None` when the ray misses it there.
+    ///
+    /// Branch-free slabs: for an axis the ray is parallel to, `1/d` is
+    /// infinite and the slab gives `(−∞, ∞)` or an empty range. A parallel
+    /// ray exactly in a bounding plane may count as a miss (0·∞ is NaN, and
+    /// `min`/`max` drop NaN); boxes are grown by the model tolerance, so such
+    /// a ray lies outside the solid anyway.
     #[must_use]
     #[inline]
     pub fn clip(&self, ray: &Ray, lo: f64, hi: f64) -> Option<(f64, f64)> {
-        let mut t0 = lo;
-        let mut t1 = hi;
-        for i in 0..3 {
-            let o = ray.origin[i];
-            let inv = ray.inv_dir[i];
-            if inv.is_infinite() {
-                // Parallel to this slab: inside it or not, for every t.
-                if o < self.min[i] || o > self.max[i] {
-                    return None;
-                }
-                continue;
-            }
-            let a = (self.min[i] - o) * inv;
-            let b = (self.max[i] - o) * inv;
-            let (near, far) = if a <= b { (a, b) } else { (b, a) };
-            t0 = t0.max(near);
-            t1 = t1.min(far);
-            if t0 > t1 {
-                return None;
-            }
-        }
-        Some((t0, t1))
+        let a = (self.min - ray.origin) * ray.inv_dir;
+        let b = (self.max - ray.origin) * ray.inv_dir;
+        let t0 = lo.max(a.min(b).max_element());
+        let t1 = hi.min(a.max(b).min_element());
+        (t0 <= t1).then_some((t0, t1))
     }
 }
