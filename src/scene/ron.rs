@@ -68,7 +68,11 @@ impl<'de> Deserialize<'de> for V3 {
                 f.write_str("a number or a vector of three numbers")
             }
             fn visit_f64<E: de::Error>(self, x: f64) -> Result<V3, E> {
-                Ok(V3::Scalar(x))
+                if x.is_finite() {
+                    Ok(V3::Scalar(x))
+                } else {
+                    Err(E::custom(format!("expected a finite number, found {x}")))
+                }
             }
             fn visit_i64<E: de::Error>(self, x: i64) -> Result<V3, E> {
                 Ok(V3::Scalar(x as f64))
@@ -77,12 +81,15 @@ impl<'de> Deserialize<'de> for V3 {
                 Ok(V3::Scalar(x as f64))
             }
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<V3, A::Error> {
-                let mut v = [0.0; 3];
+                let mut v = [0.0f64; 3];
                 for (i, slot) in v.iter_mut().enumerate() {
                     *slot = seq.next_element()?.ok_or_else(|| de::Error::invalid_length(i, &self))?;
                 }
                 if seq.next_element::<f64>()?.is_some() {
                     return Err(de::Error::invalid_length(4, &self));
+                }
+                if let Some(x) = v.iter().find(|x: &&f64| !x.is_finite()) {
+                    return Err(de::Error::custom(format!("expected finite numbers, found {x}")));
                 }
                 Ok(V3::Vec(DVec3::from_array(v)))
             }
@@ -136,6 +143,47 @@ struct AxisAngle {
     angle: f64,
 }
 
+/// A transform field, validated as soon as it is parsed so that an error
+/// points at the field.
+#[derive(Clone, Copy, Debug)]
+struct Placed<K>(DAffine3, std::marker::PhantomData<K>);
+
+/// How one kind of transform field is read and built.
+trait TransformField {
+    type Raw: for<'de> Deserialize<'de>;
+    fn build(raw: Self::Raw) -> Result<DAffine3, GeomError>;
+}
+
+impl<'de, K: TransformField> Deserialize<'de> for Placed<K> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let raw = K::Raw::deserialize(d)?;
+        K::build(raw).map(|a| Placed(a, std::marker::PhantomData)).map_err(|e| de::Error::custom(e.0))
+    }
+}
+
+macro_rules! transform_field {
+    ($name:ident, $raw:ty, |$x:ident| $build:expr) => {
+        #[derive(Clone, Copy, Debug)]
+        struct $name;
+        impl TransformField for $name {
+            type Raw = $raw;
+            fn build($x: $raw) -> Result<DAffine3, GeomError> {
+                $build
+            }
+        }
+    };
+}
+
+transform_field!(MatrixField, Matrix, |m| transform::from_rows(m.0.map(|r| r.0)));
+transform_field!(ScaleField, V3, |s| transform::scale(s.splat()));
+transform_field!(MirrorField, V3, |n| transform::mirror(n.vector("mirror")?));
+transform_field!(RotateField, V3, |r| transform::rotate_xyz(r.vector("rotate")?));
+transform_field!(RotateAboutField, AxisAngle, |r| transform::rotate_axis(
+    r.angle,
+    r.axis.vector("rotate_about axis")?
+));
+transform_field!(TranslateField, V3, |t| transform::translate(t.vector("translate")?));
+
 /// The fields every node takes, spelled out per variant (serde cannot
 /// combine `flatten` with `deny_unknown_fields`).
 macro_rules! node_struct {
@@ -146,42 +194,44 @@ macro_rules! node_struct {
         struct $name {
             $($(#[$fm])* $field: $ty,)*
             #[serde(default)] name: Option<String>,
-            #[serde(default)] matrix: Option<Matrix>,
-            #[serde(default)] scale: Option<V3>,
-            #[serde(default)] mirror: Option<V3>,
-            #[serde(default)] rotate: Option<V3>,
-            #[serde(default)] rotate_about: Option<AxisAngle>,
-            #[serde(default)] translate: Option<V3>,
+            #[serde(default)] matrix: Option<Placed<MatrixField>>,
+            #[serde(default)] scale: Option<Placed<ScaleField>>,
+            #[serde(default)] mirror: Option<Placed<MirrorField>>,
+            #[serde(default)] rotate: Option<Placed<RotateField>>,
+            #[serde(default)] rotate_about: Option<Placed<RotateAboutField>>,
+            #[serde(default)] translate: Option<Placed<TranslateField>>,
         }
         impl $name {
-            fn placement(&self) -> Result<(DAffine3, Option<String>), GeomError> {
-                let mut a = DAffine3::IDENTITY;
-                if let Some(m) = self.matrix { a = transform::from_rows(m.0.map(|r| r.0))? * a; }
-                if let Some(s) = self.scale { a = transform::scale(s.splat())? * a; }
-                if let Some(n) = self.mirror { a = transform::mirror(n.vector("mirror")?)? * a; }
-                if let Some(r) = self.rotate { a = transform::rotate_xyz(r.vector("rotate")?)? * a; }
-                if let Some(r) = self.rotate_about {
-                    a = transform::rotate_axis(r.angle, r.axis.vector("rotate_about axis")?)? * a;
-                }
-                if let Some(t) = self.translate { a = transform::translate(t.vector("translate")?)? * a; }
-                Ok((a, self.name.clone()))
+            /// The node's `parent_from_local`: the fields in their fixed order.
+            fn placement(&self) -> DAffine3 {
+                [
+                    self.translate.map(|p| p.0),
+                    self.rotate_about.map(|p| p.0),
+                    self.rotate.map(|p| p.0),
+                    self.mirror.map(|p| p.0),
+                    self.scale.map(|p| p.0),
+                    self.matrix.map(|p| p.0),
+                ]
+                .into_iter()
+                .flatten()
+                .fold(DAffine3::IDENTITY, |acc, a| acc * a)
             }
         }
     };
 }
 
-node_struct!(#[serde(rename = "Sphere")] SphereDef { #[serde(default)] r: Option<f64>, #[serde(default)] d: Option<f64> });
+node_struct!(#[serde(rename = "Sphere")] SphereDef { #[serde(default)] r: Option<Len>, #[serde(default)] d: Option<Len> });
 node_struct!(#[serde(rename = "Box")] BoxDef { #[serde(default)] size: Option<V3>, #[serde(default)] center: bool });
 node_struct!(#[serde(rename = "Cylinder")] CylinderDef {
-    #[serde(default)] h: Option<f64>,
-    #[serde(default)] r: Option<f64>,
-    #[serde(default)] d: Option<f64>,
+    #[serde(default)] h: Option<Len>,
+    #[serde(default)] r: Option<Len>,
+    #[serde(default)] d: Option<Len>,
     #[serde(default)] center: bool,
 });
 node_struct!(#[serde(rename = "Cone")] ConeDef {
-    #[serde(default)] h: Option<f64>,
-    #[serde(default)] r1: Option<f64>,
-    #[serde(default)] r2: Option<f64>,
+    #[serde(default)] h: Option<Len>,
+    #[serde(default)] r1: Option<Radius>,
+    #[serde(default)] r2: Option<Radius>,
     #[serde(default)] center: bool,
 });
 node_struct!(#[serde(rename = "Boolean")] BoolDef { #[serde(default)] children: Vec<RawNode> });
@@ -198,6 +248,32 @@ impl Drop for BoolDef {
     }
 }
 
+/// A number checked as soon as it is parsed: finite, and `> 0` (`POSITIVE`)
+/// or `>= 0`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Checked<const POSITIVE: bool>(f64);
+
+impl<'de, const POSITIVE: bool> Deserialize<'de> for Checked<POSITIVE> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let x = f64::deserialize(d)?;
+        if !x.is_finite() {
+            return Err(de::Error::custom(format!("expected a finite number, found {x}")));
+        }
+        match (POSITIVE, x) {
+            (true, x) if x <= 0.0 => {
+                Err(de::Error::custom(format!("expected a number greater than 0, found {x}")))
+            }
+            (false, x) if x < 0.0 => Err(de::Error::custom(format!("expected a number >= 0, found {x}"))),
+            _ => Ok(Self(x)),
+        }
+    }
+}
+
+/// A length: finite and positive.
+type Len = Checked<true>;
+/// A radius that may be zero (a cone's apex).
+type Radius = Checked<false>;
+
 /// A checked primitive with its placement; built while parsing, so that
 /// errors carry the parser's position.
 #[derive(Debug)]
@@ -207,36 +283,28 @@ struct Leaf {
     name: Option<String>,
 }
 
-fn leaf<T>(
-    def: &T,
-    prim: Result<Primitive, GeomError>,
-    placement: impl Fn(&T) -> Result<(DAffine3, Option<String>), GeomError>,
-) -> Result<Leaf, GeomError> {
-    let (parent_from_local, name) = placement(def)?;
-    Ok(Leaf { prim: prim?, parent_from_local, name })
-}
-
 macro_rules! checked_leaf {
     ($ty:ident, $def:ident, $build:expr) => {
         #[derive(Debug)]
         struct $ty(Leaf);
         impl<'de> Deserialize<'de> for $ty {
             fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-                let def = $def::deserialize(d)?;
+                let mut def = $def::deserialize(d)?;
                 let prim: Result<Primitive, GeomError> = $build(&def);
-                leaf(&def, prim, $def::placement).map($ty).map_err(|e| de::Error::custom(e.0))
+                let prim = prim.map_err(|e| de::Error::custom(e.0))?;
+                Ok($ty(Leaf { prim, parent_from_local: def.placement(), name: def.name.take() }))
             }
         }
     };
 }
 
-fn radius(r: Option<f64>, d: Option<f64>, what: &str) -> Result<f64, GeomError> {
+fn radius(r: Option<Len>, d: Option<Len>, what: &str) -> Result<f64, GeomError> {
     match (r, d) {
         (Some(_), Some(_)) => {
             Err(GeomError(format!("give the {what} radius `r` or the diameter `d`, not both")))
         }
-        (Some(r), None) => Ok(r),
-        (None, Some(d)) => Ok(d / 2.0),
+        (Some(r), None) => Ok(r.0),
+        (None, Some(d)) => Ok(d.0 / 2.0),
         (None, None) => Ok(1.0),
     }
 }
@@ -244,18 +312,18 @@ fn radius(r: Option<f64>, d: Option<f64>, what: &str) -> Result<f64, GeomError> 
 checked_leaf!(Sphere, SphereDef, |s: &SphereDef| Primitive::sphere(radius(s.r, s.d, "sphere")?));
 checked_leaf!(Cuboid, BoxDef, |b: &BoxDef| Primitive::cuboid(b.size.map_or(DVec3::ONE, V3::splat), b.center));
 checked_leaf!(Cylinder, CylinderDef, |c: &CylinderDef| Primitive::cylinder(
-    c.h.unwrap_or(1.0),
+    c.h.map_or(1.0, |h| h.0),
     radius(c.r, c.d, "cylinder")?,
     c.center
 ));
 checked_leaf!(Cone, ConeDef, |c: &ConeDef| Primitive::cone(
-    c.h.unwrap_or(1.0),
-    c.r1.unwrap_or(1.0),
-    c.r2.unwrap_or(0.0),
+    c.h.map_or(1.0, |h| h.0),
+    c.r1.map_or(1.0, |r| r.0),
+    c.r2.map_or(0.0, |r| r.0),
     c.center
 ));
 
-/// A boolean node whose own placement was validated while parsing.
+/// A boolean node with its placement.
 #[derive(Debug)]
 struct Bool {
     def: BoolDef,
@@ -264,9 +332,8 @@ struct Bool {
 
 impl<'de> Deserialize<'de> for Bool {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let mut def = BoolDef::deserialize(d)?;
-        let (parent_from_local, name) = def.placement().map_err(|e| de::Error::custom(e.0))?;
-        def.name = name;
+        let def = BoolDef::deserialize(d)?;
+        let parent_from_local = def.placement();
         Ok(Self { def, parent_from_local })
     }
 }
