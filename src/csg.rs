@@ -17,7 +17,8 @@ use crate::error::{Error, SourcePos};
 use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
 use crate::span::{Hit, Span, SpanList};
-use crate::tol::Tolerance;
+use crate::shape::Precision;
+use crate::tol::{TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
 
 /// A primitive placed in the world.
@@ -43,18 +44,25 @@ pub struct Leaf {
     pub color: Option<Rgba>,
     /// The centre of the local bounds: rays are moved near it before solving.
     center: DVec3,
+    /// The diagonal of the local bounds.
+    size: f64,
 }
 
 impl Leaf {
     /// The world-space spans of `ray` through this leaf, as one span or none.
     #[inline]
     fn span(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> Option<Span> {
-        let o = self.local_from_world.transform_point3(ray.origin);
-        let d = self.local_from_world.transform_vector3(ray.dir);
+        let m = &self.local_from_world;
+        let o = m.transform_point3(ray.origin);
+        let d = m.transform_vector3(ray.dir);
+        // The local origin is a sum of terms this large: its rounding noise.
+        let mag = (m.matrix3.abs() * ray.origin.abs() + m.translation.abs()).max_element() + self.size;
+        let noise = TANGENT_ULPS * f64::EPSILON * mag;
+        let prec = Precision { noise, parallel: noise * d.length() / (o.length() + self.size) };
         // Start the local ray near the primitive, so the solvers see small
         // numbers; t values are shifted back afterwards.
         let tc = (self.center - o).dot(d) / d.length_squared();
-        let s = self.prim.local_span(o + d * tc, d)?;
+        let s = self.prim.local_span(o + d * tc, d, prec)?;
         let (t0, t1) = (s.t0 + tc, s.t1 + tc);
         if !(t1 - t0 > eps) || t1 < lo - eps || t0 > hi + eps {
             return None;
@@ -211,6 +219,7 @@ impl Solid {
                         pos: m.pos,
                         color,
                         center: prim.local_bounds().center(),
+                        size: prim.local_bounds().diagonal(),
                     });
                     pending.push(Pending {
                         kind: Kind::Leaf(id),

@@ -44,6 +44,7 @@ pub mod bench;
 pub mod cli;
 pub mod csg;
 pub mod error;
+pub mod fuzzing;
 pub mod integrate;
 pub mod load;
 pub mod model;

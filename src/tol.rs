@@ -39,11 +39,13 @@ pub const COORD_ULPS: f64 = 64.0;
 /// swamp [`REL_MODEL`].
 pub const SINGULAR_REL: f64 = 1e-12;
 
-/// A squared length below which a ray direction's projection counts as
-/// zero (the ray is parallel to an axis). Reason: dividing by anything
-/// smaller overflows; a unit ray mapped by a valid transform never gets
-/// this small unless it is parallel.
-pub const PARALLEL_SQ: f64 = 1e-300;
+/// Rounding noise of a local ray, in ulps of the magnitudes that were summed
+/// to compute its origin. Reason: mapping a world origin into a leaf's frame
+/// and moving it near the primitive costs a few ulps of those magnitudes; a
+/// ray that passes a surface within this noise is tangent to it (or lies in
+/// a face plane) as far as f64 can tell, and is decided as such instead of by
+/// the rounding: no chord for a tangent ray, the whole face for a ray in it.
+pub const TANGENT_ULPS: f64 = 8.0;
 
 /// The tolerances of one model.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -556,7 +556,6 @@ fn ray_just_inside_tangent_has_a_tiny_span() {
 /// of one ulp makes a chord far above the tolerance, and regularization,
 /// which drops spans by length only, keeps it.
 #[test]
-#[ignore = "kernel bug: a ray tangent to a sphere up to rounding gets a span 8.6 tolerances long"]
 fn tangent_ray_in_general_position_has_no_span() {
     let s = solid_of(Primitive::sphere(1.0).unwrap(), DAffine3::IDENTITY);
     let mut found = Vec::new();
@@ -585,7 +584,6 @@ fn tangent_ray_in_general_position_has_no_span() {
 /// as much, so it crosses the face plane at an arbitrary t, and
 /// `clip_slab` only treats an exactly zero direction as parallel.
 #[test]
-#[ignore = "kernel bug: a ray lying in a rotated face plane gets the whole chord, none, or a part"]
 fn ray_in_a_rotated_face_plane_keeps_its_span() {
     let cube = Primitive::cuboid(DVec3::ONE, false).unwrap();
     let upright = solid_of(cube, DAffine3::IDENTITY);

@@ -409,7 +409,6 @@ fn spans_follow_similarities_of_grid_trees() {
 /// (see `closed_form.rs`, `ray_in_a_rotated_face_plane_*` and
 /// `tangent_ray_in_general_position_has_no_span`, for minimal cases).
 #[test]
-#[ignore = "kernel bug: rays lying in a face or tangent to a surface are decided by rounding"]
 fn spans_follow_similarities_on_grid_rays() {
     similarity_law("spans_follow_similarities_on_grid_rays", Domain::Grid);
 }

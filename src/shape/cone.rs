@@ -3,7 +3,7 @@
 
 use glam::DVec3;
 
-use super::{LocalSpan, clip_slab, everywhere, quadratic};
+use super::{LocalSpan, Precision, clip_slab, everywhere, quadratic};
 use crate::span::Part;
 
 /// The interval where `o + t d` is inside the frustum.
@@ -13,9 +13,11 @@ use crate::span::Part;
 /// `A < 0`. Within the slab `z0..z1` the radius is never negative, so only
 /// the right nappe is there, and since the frustum is convex the pieces that
 /// survive the slab are joined into one interval (they can only be apart by
-/// rounding, at the apex).
+/// rounding, at the apex). A ray that touches the side within the noise of
+/// tangency gets no span from it: the discriminant is compared with the one
+/// a sphere of the cone's largest radius would have at that depth.
 #[must_use]
-pub fn span(r0: f64, r1: f64, z0: f64, z1: f64, o: DVec3, d: DVec3) -> Option<LocalSpan> {
+pub fn span(r0: f64, r1: f64, z0: f64, z1: f64, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
     let k = (r1 - r0) / (z1 - z0);
     let w0 = r0 + k * (o.z - z0);
     let wd = k * d.z;
@@ -23,7 +25,8 @@ pub fn span(r0: f64, r1: f64, z0: f64, z1: f64, o: DVec3, d: DVec3) -> Option<Lo
     let b = o.x.mul_add(d.x, o.y.mul_add(d.y, -w0 * wd));
     let c = o.x.mul_add(o.x, o.y.mul_add(o.y, -w0 * w0));
     let side = |t0, t1| LocalSpan { t0, p0: Part::Side, t1, p1: Part::Side };
-    let clip = |s: LocalSpan| clip_slab(s, o.z, d.z, z0, z1, Part::Bottom, Part::Top);
+    let clip = |s: LocalSpan| clip_slab(s, o.z, d.z, z0, z1, Part::Bottom, Part::Top, prec);
+    let tangent = |ta: f64, tb: f64| a > 0.0 && (tb - ta) * 0.5 * a <= (2.0 * r0.max(r1) * prec.noise * d.length_squared()).sqrt();
     let pieces: [Option<LocalSpan>; 2] = if a == 0.0 {
         // Parallel to a generator: 2 b t + c <= 0.
         if b == 0.0 {
@@ -38,6 +41,7 @@ pub fn span(r0: f64, r1: f64, z0: f64, z1: f64, o: DVec3, d: DVec3) -> Option<Lo
         }
     } else {
         match quadratic::roots(a, b, c) {
+            Some((ta, tb)) if tangent(ta, tb) => [None, None],
             Some((ta, tb)) if a > 0.0 => [Some(side(ta, tb)), None],
             Some((ta, tb)) => [Some(side(f64::NEG_INFINITY, ta)), Some(side(tb, f64::INFINITY))],
             None if a > 0.0 => [None, None],

@@ -2,7 +2,7 @@
 
 use glam::DVec3;
 
-use super::{LocalSpan, clip_slab, everywhere};
+use super::{LocalSpan, Precision, clip_slab, everywhere};
 use crate::span::Part;
 
 const FACES: [(Part, Part); 3] =
@@ -10,13 +10,13 @@ const FACES: [(Part, Part); 3] =
 
 /// The interval where `o + t d` is inside the box (the slab method), with
 /// the faces crossed. A ray in the plane of a face counts as inside the
-/// closed box along it; the tolerance decides later what that means.
+/// closed box along it (within the ray's noise, see [`clip_slab`]).
 #[must_use]
 #[inline]
-pub fn span(min: DVec3, max: DVec3, o: DVec3, d: DVec3) -> Option<LocalSpan> {
+pub fn span(min: DVec3, max: DVec3, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
     let mut s = everywhere(Part::NegX);
     for (i, (lo, hi)) in FACES.into_iter().enumerate() {
-        s = clip_slab(s, o[i], d[i], min[i], max[i], lo, hi)?;
+        s = clip_slab(s, o[i], d[i], min[i], max[i], lo, hi, prec)?;
     }
     s.t0.is_finite().then_some(s)
 }

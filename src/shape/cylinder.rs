@@ -2,36 +2,36 @@
 
 use glam::{DVec2, DVec3};
 
-use super::{LocalSpan, clip_slab, everywhere};
+use super::{LocalSpan, Precision, clip_slab, everywhere};
 use crate::span::Part;
-use crate::tol::PARALLEL_SQ;
 
 /// The interval where `o + t d` is inside the cylinder.
 ///
 /// The side is solved like a 2-D sphere about the axis (see
-/// [`super::sphere::span`]); a ray parallel to the axis is inside the side
-/// everywhere or nowhere; then the caps clip.
+/// [`super::sphere::span`]); a ray parallel to the axis (within `prec`) is
+/// inside the side everywhere or nowhere, and one along the side itself is
+/// inside; then the caps clip.
 #[must_use]
 #[inline]
-pub fn span(r: f64, z0: f64, z1: f64, o: DVec3, d: DVec3) -> Option<LocalSpan> {
+pub fn span(r: f64, z0: f64, z1: f64, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
     let (oxy, dxy) = (DVec2::new(o.x, o.y), DVec2::new(d.x, d.y));
     let a = dxy.length_squared();
-    let side = if a <= PARALLEL_SQ {
-        if oxy.length_squared() > r * r {
+    let side = if a.sqrt() <= prec.parallel || a == 0.0 {
+        if oxy.length() > r + prec.noise {
             return None;
         }
         everywhere(Part::Side)
     } else {
         let tc = -oxy.dot(dxy) / a;
         let dist = (oxy + dxy * tc).length();
-        let q = (r - dist) * (r + dist);
-        if !(q >= 0.0) {
+        if !(r - dist > prec.noise) {
             return None;
         }
+        let q = (r - dist) * (r + dist);
         let h = (q / a).sqrt();
         LocalSpan { t0: tc - h, p0: Part::Side, t1: tc + h, p1: Part::Side }
     };
-    let s = clip_slab(side, o.z, d.z, z0, z1, Part::Bottom, Part::Top)?;
+    let s = clip_slab(side, o.z, d.z, z0, z1, Part::Bottom, Part::Top, prec)?;
     s.t0.is_finite().then_some(s)
 }
 

@@ -31,10 +31,31 @@ pub struct LocalSpan {
     pub p1: Part,
 }
 
+/// How precisely a local ray is known, for deciding degenerate cases.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Precision {
+    /// Rounding noise of the ray's position, a local length
+    /// ([`crate::tol::TANGENT_ULPS`] ulps of the magnitudes involved).
+    pub noise: f64,
+    /// A direction component at most this large counts as zero: over the
+    /// distances where the ray meets the primitive it moves less than
+    /// `noise` along that axis.
+    pub parallel: f64,
+}
+
+impl Precision {
+    /// Exact arithmetic: nothing is degenerate unless it is exactly so.
+    pub const EXACT: Self = Self { noise: 0.0, parallel: 0.0 };
+}
+
 /// Intersects a ray-parameter interval with the slab `lo <= o + t d <= hi`
 /// of one axis, recording which bound was crossed: `lo_part` at the low
 /// bound and `hi_part` at the high one. Returns `None` if it becomes empty.
+/// A ray parallel to the slab within `prec` is inside it everywhere when it
+/// lies within the noise of the closed slab, so a ray in a face plane keeps
+/// its span whatever the rounding.
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn clip_slab(
     span: LocalSpan,
     o: f64,
@@ -43,10 +64,11 @@ pub(crate) fn clip_slab(
     hi: f64,
     lo_part: Part,
     hi_part: Part,
+    prec: Precision,
 ) -> Option<LocalSpan> {
     let mut s = span;
-    if d == 0.0 {
-        return (lo <= o && o <= hi).then_some(s);
+    if d.abs() <= prec.parallel {
+        return (lo - prec.noise <= o && o <= hi + prec.noise).then_some(s);
     }
     let ta = (lo - o) / d;
     let tb = (hi - o) / d;
@@ -68,15 +90,16 @@ pub(crate) fn everywhere(part: Part) -> LocalSpan {
 }
 
 impl Primitive {
-    /// The interval where the local ray `o + t d` is inside, if any.
+    /// The interval where the local ray `o + t d` is inside, if any; `prec`
+    /// says how precisely the ray is known (see [`Precision`]).
     #[must_use]
     #[inline]
-    pub fn local_span(&self, o: DVec3, d: DVec3) -> Option<LocalSpan> {
+    pub fn local_span(&self, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
         match *self {
-            Self::Sphere { r } => sphere::span(r, o, d),
-            Self::Cuboid { min, max } => cuboid::span(min, max, o, d),
-            Self::Cylinder { r, z0, z1 } => cylinder::span(r, z0, z1, o, d),
-            Self::Cone { r0, r1, z0, z1 } => cone::span(r0, r1, z0, z1, o, d),
+            Self::Sphere { r } => sphere::span(r, o, d, prec),
+            Self::Cuboid { min, max } => cuboid::span(min, max, o, d, prec),
+            Self::Cylinder { r, z0, z1 } => cylinder::span(r, z0, z1, o, d, prec),
+            Self::Cone { r0, r1, z0, z1 } => cone::span(r0, r1, z0, z1, o, d, prec),
         }
     }
 
