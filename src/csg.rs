@@ -71,6 +71,13 @@ impl Leaf {
         Some(Span::new(hit(t0, s.p0), hit(t1, s.p1)))
     }
 
+    /// A world point of the leaf farthest along world direction `u`.
+    #[must_use]
+    pub fn support(&self, u: DVec3) -> DVec3 {
+        let v = self.world_from_local.matrix3.transpose() * u;
+        self.world_from_local.transform_point3(self.prim.support(v))
+    }
+
     /// The outward unit normal of this leaf at world point `p` on `part`.
     #[must_use]
     pub fn normal(&self, p: DVec3, part: crate::span::Part) -> DVec3 {
@@ -493,6 +500,13 @@ impl Solid {
                     .extend_from_slice(&self.bvh_items[n.first as usize..(n.first + n.count) as usize]);
             }
         }
+    }
+
+    /// The span of `ray` through leaf `l` alone, ignoring the tree.
+    #[must_use]
+    pub fn leaf_span(&self, l: u32, ray: &Ray) -> Option<Span> {
+        let eps = self.tol.for_ray(ray.origin);
+        self.leaves[l as usize].span(l, ray, f64::NEG_INFINITY, f64::INFINITY, eps)
     }
 
     /// The outward unit normal of the solid at a span end `hit` on `ray`.

@@ -62,11 +62,22 @@ const BASE_SAMPLES: usize = 32;
 /// Tanh-sinh abscissae run over `t ∈ [−T_MAX, T_MAX]`; beyond it the weights
 /// fall below 1e-12 of the half width, and abscissae round to the ends.
 const T_MAX: f64 = 3.0;
-/// The deepest tanh-sinh level (step 2⁻⁷, 769 nodes).
+/// The deepest tanh-sinh level (step 2⁻⁷, 769 nodes), for pieces too
+/// narrow to halve.
 const MAX_LEVEL: u32 = 7;
+/// A piece not converged at this level (step 2⁻⁴, 97 nodes) is halved
+/// instead of refined: smooth pieces converge by then, so it holds a kink
+/// that the signature does not show (an edge of the silhouette, say), and
+/// halving isolates it.
+const SPLIT_LEVEL: u32 = 4;
 /// At most this many smooth pieces per integral: past it, pieces are
 /// accepted as they are, with their error estimates.
 const MAX_PIECES: usize = 20_000;
+/// Pieces narrower than this fraction of the interval are left out of the
+/// structure signature: near a tangency, whether bisection finds such a
+/// sliver depends on where it samples, and a signature that flickered with
+/// it would send the next integral chasing noise. Their values still count.
+const STRUCTURE_MIN: f64 = 1e-6;
 /// The share of the error budget given to the bands.
 const BAND_SHARE: f64 = 0.25;
 
@@ -111,7 +122,10 @@ impl<F: Fn(f64) -> Sample + Sync> Run<'_, F> {
 
 enum PieceOutcome {
     Done(Estimate),
+    /// A signature change was found inside: these bands split the piece.
     Split(Vec<(Point, Point)>),
+    /// Not converging: integrate the two halves separately.
+    Halve,
 }
 
 /// Integrates `f` over `[a, b]` to an absolute error of about `tol`, where
@@ -150,7 +164,8 @@ where
     let mut queue = pieces_between(a, b, rep, &mut bands);
     add_bands(&mut total, &bands, bound);
     let mut pieces_seen = 0usize;
-    let mut done: Vec<(f64, u64)> = Vec::new();
+    // The structure: (position, signature) of every piece and band.
+    let mut done: Vec<(f64, f64, u64)> = Vec::new();
     while !queue.is_empty() {
         pieces_seen += queue.len();
         let force = pieces_seen > MAX_PIECES;
@@ -165,7 +180,7 @@ where
         for (pa, pb, rep, outcome) in outcomes {
             match outcome {
                 PieceOutcome::Done(e) => {
-                    done.push((pa, rep.1.sig));
+                    done.push((pa, pb, rep.1.sig));
                     total.value += e.value;
                     total.err += e.err;
                 }
@@ -173,13 +188,19 @@ where
                     queue.extend(pieces_between(pa, pb, rep, &mut new_bands));
                     add_bands(&mut total, &new_bands, bound);
                 }
+                PieceOutcome::Halve => {
+                    let mid = 0.5 * (pa + pb);
+                    queue.push((pa, mid, rep));
+                    queue.push((mid, pb, rep));
+                }
             }
         }
     }
     total.evals = run.evals.load(Ordering::Relaxed);
+    done.retain(|p| p.1 - p.0 >= STRUCTURE_MIN * width);
     done.sort_by(|x, y| x.0.total_cmp(&y.0));
-    done.dedup_by_key(|p| p.1);
-    total.sig = done.iter().fold(0x5EED, |h, p| mix(h, p.1));
+    done.dedup_by_key(|p| p.2);
+    total.sig = done.iter().fold(0x5EED, |h, p| mix(h, p.2));
     total
 }
 
@@ -235,6 +256,7 @@ fn tanh_sinh<F: Fn(f64) -> Sample + Sync>(
     let mut sum = 0.0; // Σ w f over all nodes so far (without the step h)
     let mut err_sum = 0.0; // Σ w err
     let mut prev = f64::NAN;
+    let mut prev_diff = f64::INFINITY;
     for level in 0..=MAX_LEVEL {
         let h = 0.5f64.powi(level as i32);
         let n = (T_MAX / h).floor() as i64;
@@ -261,8 +283,17 @@ fn tanh_sinh<F: Fn(f64) -> Sample + Sync>(
         }
         let value = h * sum;
         let diff = (value - prev).abs();
-        if level >= 2 && (diff <= tol || level == MAX_LEVEL) {
+        // Converged when two successive refinements both moved less than
+        // `tol`: a smooth piece then has an error far below the last move,
+        // and a piece with a hidden kink (moves shrinking 4× a level) below
+        // a third of it.
+        let converged = level >= 3 && diff <= tol && prev_diff <= tol;
+        if converged || level == MAX_LEVEL || (force && level >= 2) {
             return PieceOutcome::Done(Estimate { value, err: diff + h * err_sum, ..Estimate::default() });
+        }
+        prev_diff = diff;
+        if level == SPLIT_LEVEL && b - a > 64.0 * run.w {
+            return PieceOutcome::Halve;
         }
         prev = value;
     }

@@ -81,27 +81,66 @@ impl Solid {
     /// `on` when a span end lies within the tolerance of it, measured along
     /// the surface normal (an axis ray meets a plane within `√3` times the
     /// normal distance, so ends within `√3 · tol` along the ray are examined
-    /// and projected on their normals). Otherwise the three rays vote.
+    /// and projected on their normals).
+    ///
+    /// Booleans fuse coincident surfaces, so a point can lie on a leaf's
+    /// surface with no span end near it: on the face two boxes share (inside
+    /// their union), or where two spheres touch (on the boundary). For every
+    /// leaf surface within the tolerance, two more rays run through `p` in its
+    /// tangent plane: they stay inside along a shared face, and miss where
+    /// solids only touch. The rays vote; a point they disagree on is `on`.
     #[must_use]
     pub fn classify(&self, p: DVec3) -> Class {
         let tol = self.tolerance().linear;
+        let near = |t: f64, n: DVec3, dir: DVec3| t.abs() <= 3f64.sqrt() * tol && (t * n.dot(dir)).abs() <= tol;
         let mut scratch = Scratch::default();
-        let mut inside = 0;
-        for dir in [DVec3::X, DVec3::Y, DVec3::Z] {
+        let mut votes = Vec::with_capacity(3);
+        let mut cast = |dir: DVec3, votes: &mut Vec<bool>| -> bool {
             let ray = Ray::new(p, dir);
             let spans = self.spans_with(&ray, f64::NEG_INFINITY, f64::INFINITY, &mut scratch);
-            for s in spans.as_slice() {
-                for h in [&s.enter, &s.exit] {
-                    if h.t.abs() <= 3f64.sqrt() * tol && (h.t * self.normal(&ray, h).dot(dir)).abs() <= tol {
-                        return Class::On;
+            let on = spans.as_slice().iter().flat_map(|s| [s.enter, s.exit]).any(|h| near(h.t, self.normal(&ray, &h), dir));
+            votes.push(spans.as_slice().iter().any(|s| s.enter.t < 0.0 && 0.0 < s.exit.t));
+            on
+        };
+        const AXES: [DVec3; 3] = [DVec3::X, DVec3::Y, DVec3::Z];
+        // Normals this close to parallel give the same tangent plane (a
+        // duplicate found along another axis); not a geometric tolerance.
+        const SAME_PLANE_COS: f64 = 1.0 - 1e-12;
+        for dir in AXES {
+            if cast(dir, &mut votes) {
+                return Class::On;
+            }
+        }
+        // Leaf surfaces near p, fused away or not.
+        let mut tangents: Vec<DVec3> = Vec::new();
+        for (l, leaf) in self.leaves().iter().enumerate() {
+            if !leaf.bounds.contains(p) {
+                continue;
+            }
+            for dir in AXES {
+                let ray = Ray::new(p, dir);
+                let Some(s) = self.leaf_span(l as u32, &ray) else { continue };
+                for h in [s.enter, s.exit] {
+                    let n = leaf.normal(ray.at(h.t), h.part);
+                    if near(h.t, n, dir) && !tangents.iter().any(|m| m.dot(n).abs() >= SAME_PLANE_COS) {
+                        tangents.push(n);
                     }
                 }
             }
-            if spans.as_slice().iter().any(|s| s.enter.t < 0.0 && 0.0 < s.exit.t) {
-                inside += 1;
+        }
+        for n in tangents {
+            let (u, v) = n.any_orthonormal_pair();
+            for dir in [u, v] {
+                if cast(dir, &mut votes) {
+                    return Class::On;
+                }
             }
         }
-        if inside >= 2 { Class::In } else { Class::Out }
+        match (votes.iter().all(|&v| v), votes.iter().all(|&v| !v)) {
+            (true, _) => Class::In,
+            (_, true) => Class::Out,
+            _ => Class::On,
+        }
     }
 
     /// The segments of `ray` inside the solid, for `t >= 0`, in order. A
@@ -149,14 +188,23 @@ impl Solid {
                 spans.as_slice().iter().fold(0x5EED, |h, s| mix(mix(h, hit_key(&s.enter)), hit_key(&s.exit)));
             Sample { value: spans.total_len(), err: 0.0, sig }
         };
-        let y_hints: Vec<f64> =
-            leaves.iter().flat_map(|l| [l.bounds.min.y, l.bounds.center().y, l.bounds.max.y]).collect();
+        // Every primitive is convex: the segment between its lowest and
+        // highest points in y lies inside it, so its point at height y is
+        // inside the primitive's cross-section there, and a ray through it
+        // meets the primitive. Those points are sampled in every row.
+        let spines: Vec<(DVec3, DVec3)> =
+            leaves.iter().map(|l| (l.support(DVec3::NEG_Y), l.support(DVec3::Y))).collect();
+        let y_hints: Vec<f64> = spines.iter().flat_map(|(lo, hi)| [lo.y, 0.5 * (lo.y + hi.y), hi.y]).collect();
         let solve = |tol: f64| {
             let row = |y: f64| -> Sample {
                 let x_hints: Vec<f64> = leaves
                     .iter()
-                    .filter(|l| l.bounds.min.y <= y && y <= l.bounds.max.y)
-                    .flat_map(|l| [l.bounds.min.x, l.bounds.center().x, l.bounds.max.x])
+                    .zip(&spines)
+                    .filter(|(l, _)| l.bounds.min.y <= y && y <= l.bounds.max.y)
+                    .flat_map(|(l, (lo, hi))| {
+                        let s = if hi.y > lo.y { ((y - lo.y) / (hi.y - lo.y)).clamp(0.0, 1.0) } else { 0.5 };
+                        [l.bounds.min.x, lo.x + (hi.x - lo.x) * s, l.bounds.max.x]
+                    })
                     .collect();
                 let e = integrate(&|x| line_at(x, y), b.min.x, b.max.x, &x_hints, 0.25 * tol / ext.y, ext.z);
                 rays.fetch_add(e.evals, Ordering::Relaxed);

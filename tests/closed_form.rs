@@ -2,8 +2,8 @@
 //! tangent rays, far and tiny models, point classes. Every expected value is
 //! computed here from its formula, never by asking the kernel.
 //!
-//! Tests marked `#[ignore]` pin kernel bugs: each names its minimal case and
-//! fails until the bug is fixed (`cargo test -- --ignored`).
+//! Tests that say "Regression (fixed)" pin kernel bugs these tests found,
+//! each with its minimal case.
 
 mod common;
 
@@ -176,7 +176,7 @@ fn volume_of_three_perpendicular_cylinders() {
 /// with a sphere of radius 1e-3 far off in its union (which only widens the
 /// integration domain).
 ///
-/// Found: alone, the volume is 7.1e-5 (relative) below the exact one while
+/// Regression (fixed). Before the fix: alone, the volume is 7.1e-5 (relative) below the exact one while
 /// the reported bound is 1.5e-5 at `rel_tol = 1e-4`; at 1e-6 the estimate
 /// does not move and the bound is 1.1e-5. With the far sphere the error is
 /// 2.2e-3 against a bound of 1e-5. The spans are right: a midpoint sum of
@@ -188,7 +188,6 @@ fn volume_of_three_perpendicular_cylinders() {
 /// no error. The x hints are the leaf's whole extent, not its extent in the
 /// row, so "no primitive hides between samples" fails for rotated leaves.
 #[test]
-#[ignore = "kernel bug: Solid::volume's error bound does not hold for a box rotated about z"]
 fn volume_bound_holds_for_a_box_rotated_about_z() {
     let size = DVec3::new(1.2, 0.7, 2.1);
     let turned =
@@ -202,11 +201,10 @@ fn volume_bound_holds_for_a_box_rotated_about_z() {
 /// The same with a sphere under a non-uniform scale and a rotation about z
 /// (an ellipsoid whose axes are not along x and y).
 ///
-/// Found: at `rel_tol = 1e-6` the volume is off by 6.3e-7 relative with a
+/// Regression (fixed). Before the fix: at `rel_tol = 1e-6` the volume is off by 6.3e-7 relative with a
 /// reported bound of 5.2e-9 relative (likely the same cause: rows near the
 /// ellipse's y extremes cross it away from the sampled x values).
 #[test]
-#[ignore = "kernel bug: Solid::volume's error bound does not hold for an ellipsoid turned about z"]
 fn volume_bound_holds_for_an_ellipsoid_turned_about_z() {
     let at = rotate_xyz(DVec3::new(0.0, 0.0, 30.0)).unwrap() * scale(DVec3::new(1.5, 0.5, 1.2)).unwrap();
     assert_volume(
@@ -218,12 +216,11 @@ fn volume_bound_holds_for_an_ellipsoid_turned_about_z() {
 
 /// A cylinder rotated about all three axes.
 ///
-/// Found: at `rel_tol = 1e-6` the call casts 2.7e7 rays (seconds, against
+/// Regression (fixed). Before the fix: at `rel_tol = 1e-6` the call casts 2.7e7 rays (seconds, against
 /// milliseconds upright) and returns a bound of 4.4e-6 relative, 4.4 times
 /// the request, although the estimate is within 4e-11 of the exact volume.
 /// Rotated cones and frustums behave alike.
 #[test]
-#[ignore = "kernel bug: Solid::volume misses the requested tolerance for a rotated cylinder"]
 fn volume_of_a_rotated_cylinder_meets_the_requested_tolerance() {
     let (h, r) = (1.7, 0.6);
     let at = rotate_xyz(DVec3::new(20.0, 35.0, 50.0)).unwrap();
@@ -459,7 +456,7 @@ fn touching_spheres_fuse_along_the_line_of_centres() {
 /// The contact point of two touching spheres is on the boundary of their
 /// union (every neighbourhood of it holds outside points), so it is `On`.
 ///
-/// Found: `classify` gives `Out` for the pairs along axes and `In` for the
+/// Regression (fixed). Before the fix: `classify` gives `Out` for the pairs along axes and `In` for the
 /// skew pair. It finds `On` only through span ends near the point on its
 /// three axis rays, and here there are none: an axis ray along the line of
 /// centres, or any axis ray when the line is skew, crosses both spheres,
@@ -468,7 +465,6 @@ fn touching_spheres_fuse_along_the_line_of_centres() {
 /// tangent to both and have no span. The votes then say `In` (three fused
 /// spans) or `Out` (one of three).
 #[test]
-#[ignore = "kernel bug: classify calls the contact point of touching spheres In or Out, not On"]
 fn contact_point_of_touching_spheres_is_on() {
     let got: Vec<Class> = touching_pairs()
         .iter()
@@ -548,7 +544,7 @@ fn ray_just_inside_tangent_has_a_tiny_span() {
 /// rounded: it is tangent to rounding (about 1e-16 off), and must give no
 /// span, like the exact tangent rays above.
 ///
-/// Found: for 43 of these 200 angles the kernel returns a span of length
+/// Regression (fixed). Before the fix: for 43 of these 200 angles the kernel returns a span of length
 /// 2.98e-8, 8.6 times the tolerance (3.46e-9); the first is 4.77° (about
 /// the axis (1, 2, 3)), with span (2.999999985098839, 3.000000014901161).
 /// The span is exact for the rounded ray, which dips 1.1e-16 into the
@@ -577,7 +573,7 @@ fn tangent_ray_in_general_position_has_no_span() {
 /// cube and ray together by a rounded rotation and the ray lies in the
 /// face only up to rounding; the span must not change.
 ///
-/// Found: over 40 angles about the axis (1, 2, 3), 28 give [1, 2], 10 give
+/// Regression (fixed). Before the fix: over 40 angles about the axis (1, 2, 3), 28 give [1, 2], 10 give
 /// nothing, and 2 give part of the chord: at 44.2° the span is
 /// (1.6667, 2.0), at 341.8° it is (1.0, 1.0909). In the local frame the
 /// ray's direction is off the face by about 1e-17 and its origin by about

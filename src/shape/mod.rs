@@ -114,6 +114,41 @@ impl Primitive {
         }
     }
 
+    /// A point of the primitive farthest along `v` (a support point). Ties
+    /// pick the middle of the extreme face or edge, so that the segment
+    /// between the support points for `v` and `−v` runs through the inside.
+    #[must_use]
+    pub fn support(&self, v: DVec3) -> DVec3 {
+        let pick = |x: f64, lo: f64, hi: f64| {
+            if x > 0.0 {
+                hi
+            } else if x < 0.0 {
+                lo
+            } else {
+                0.5 * (lo + hi)
+            }
+        };
+        let rim = |r: f64| glam::DVec2::new(v.x, v.y).normalize_or_zero() * r;
+        match *self {
+            Self::Sphere { r } => v.normalize_or_zero() * r,
+            Self::Cuboid { min, max } => {
+                DVec3::new(pick(v.x, min.x, max.x), pick(v.y, min.y, max.y), pick(v.z, min.z, max.z))
+            }
+            Self::Cylinder { r, z0, z1 } => rim(r).extend(pick(v.z, z0, z1)),
+            Self::Cone { r0, r1, z0, z1 } => {
+                let (b, t) = (rim(r0).extend(z0), rim(r1).extend(z1));
+                let (db, dt) = (b.dot(v), t.dot(v));
+                if db > dt {
+                    b
+                } else if dt > db {
+                    t
+                } else {
+                    0.5 * (b + t)
+                }
+            }
+        }
+    }
+
     /// The local bounding box.
     #[must_use]
     pub fn local_bounds(&self) -> Aabb {
