@@ -16,8 +16,8 @@ use crate::aabb::Aabb;
 use crate::error::{Error, SourcePos};
 use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
-use crate::span::{Hit, Span, SpanList};
 use crate::shape::Precision;
+use crate::span::{Hit, Span, SpanList};
 use crate::tol::{TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
 

@@ -78,6 +78,11 @@ const MAX_PIECES: usize = 20_000;
 /// sliver depends on where it samples, and a signature that flickered with
 /// it would send the next integral chasing noise. Their values still count.
 const STRUCTURE_MIN: f64 = 1e-6;
+/// A piece's error is taken as this many times its last refinement's move:
+/// a smooth piece's true error is far smaller, and one with a kink the
+/// signature misses (its moves shrink geometrically, by 4× a level at an
+/// ideal kink, less elsewhere) stays within it for ratios up to 0.8.
+const MOVE_SAFETY: f64 = 4.0;
 /// The share of the error budget given to the bands.
 const BAND_SHARE: f64 = 0.25;
 
@@ -128,10 +133,48 @@ enum PieceOutcome {
     Halve,
 }
 
+/// How the pieces of an integral are found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Pieces {
+    /// By the integrand's signatures, bisected between samples.
+    Signatures,
+    /// At the given points, which are known to hold every jump; signatures
+    /// are ignored, and kinks are found by halving pieces that do not
+    /// converge.
+    AtPoints,
+}
+
 /// Integrates `f` over `[a, b]` to an absolute error of about `tol`, where
 /// `|f| <= bound` everywhere and `points` are extra places to sample (they
-/// are clamped to the interval).
+/// are clamped to the interval), with pieces found by signature.
 pub fn integrate<F>(f: &F, a: f64, b: f64, points: &[f64], tol: f64, bound: f64) -> Estimate
+where
+    F: Fn(f64) -> Sample + Sync,
+{
+    integrate_pieces(f, a, b, points, tol, bound, Pieces::Signatures)
+}
+
+/// [`integrate`], with the pieces found as `pieces` says.
+pub fn integrate_pieces<F>(
+    f: &F,
+    a: f64,
+    b: f64,
+    points: &[f64],
+    tol: f64,
+    bound: f64,
+    pieces: Pieces,
+) -> Estimate
+where
+    F: Fn(f64) -> Sample + Sync,
+{
+    if pieces == Pieces::AtPoints {
+        let g = |x: f64| Sample { sig: 0, ..f(x) };
+        return run_integral(&g, a, b, points, tol, bound, true);
+    }
+    run_integral(f, a, b, points, tol, bound, false)
+}
+
+fn run_integral<F>(f: &F, a: f64, b: f64, points: &[f64], tol: f64, bound: f64, at_points: bool) -> Estimate
 where
     F: Fn(f64) -> Sample + Sync,
 {
@@ -161,7 +204,11 @@ where
         .collect();
     let mut total = Estimate::default();
     let rep = samples[samples.len() / 2];
-    let mut queue = pieces_between(a, b, rep, &mut bands);
+    let mut queue = if at_points {
+        samples.windows(2).map(|w| (w[0].0, w[1].0, w[0])).collect()
+    } else {
+        pieces_between(a, b, rep, &mut bands)
+    };
     add_bands(&mut total, &bands, bound);
     let mut pieces_seen = 0usize;
     // The structure: (position, signature) of every piece and band.
@@ -287,9 +334,13 @@ fn tanh_sinh<F: Fn(f64) -> Sample + Sync>(
         // `tol`: a smooth piece then has an error far below the last move,
         // and a piece with a hidden kink (moves shrinking 4× a level) below
         // a third of it.
-        let converged = level >= 3 && diff <= tol && prev_diff <= tol;
+        let converged = level >= 3 && MOVE_SAFETY * diff <= tol && MOVE_SAFETY * prev_diff <= tol;
         if converged || level == MAX_LEVEL || (force && level >= 2) {
-            return PieceOutcome::Done(Estimate { value, err: diff + h * err_sum, ..Estimate::default() });
+            return PieceOutcome::Done(Estimate {
+                value,
+                err: MOVE_SAFETY * diff + h * err_sum,
+                ..Estimate::default()
+            });
         }
         prev_diff = diff;
         if level == SPLIT_LEVEL && b - a > 64.0 * run.w {

@@ -6,7 +6,7 @@ use std::time::Instant;
 use glam::DVec3;
 
 use crate::csg::{Scratch, Solid};
-use crate::integrate::{Sample, integrate, mix};
+use crate::integrate::{Pieces, Sample, integrate, integrate_pieces, mix};
 use crate::ray::Ray;
 use crate::span::{Hit, SpanList};
 
@@ -74,6 +74,12 @@ fn hit_key(h: &Hit) -> u64 {
     (u64::from(h.leaf) << 16) | ((h.part as u64) << 1) | u64::from(h.flip)
 }
 
+/// Rays across each integration direction, per row (and squared for the
+/// outer integral), that locate the solid for the sampling hints.
+const CROSS_RAYS: usize = 8;
+/// Discovery points closer than this fraction of the extent are merged.
+const HINT_SPACING: f64 = 1e-3;
+
 impl Solid {
     /// Classifies a point as inside, outside or on the boundary.
     ///
@@ -92,13 +98,18 @@ impl Solid {
     #[must_use]
     pub fn classify(&self, p: DVec3) -> Class {
         let tol = self.tolerance().linear;
-        let near = |t: f64, n: DVec3, dir: DVec3| t.abs() <= 3f64.sqrt() * tol && (t * n.dot(dir)).abs() <= tol;
+        let near =
+            |t: f64, n: DVec3, dir: DVec3| t.abs() <= 3f64.sqrt() * tol && (t * n.dot(dir)).abs() <= tol;
         let mut scratch = Scratch::default();
         let mut votes = Vec::with_capacity(3);
         let mut cast = |dir: DVec3, votes: &mut Vec<bool>| -> bool {
             let ray = Ray::new(p, dir);
             let spans = self.spans_with(&ray, f64::NEG_INFINITY, f64::INFINITY, &mut scratch);
-            let on = spans.as_slice().iter().flat_map(|s| [s.enter, s.exit]).any(|h| near(h.t, self.normal(&ray, &h), dir));
+            let on = spans
+                .as_slice()
+                .iter()
+                .flat_map(|s| [s.enter, s.exit])
+                .any(|h| near(h.t, self.normal(&ray, &h), dir));
             votes.push(spans.as_slice().iter().any(|s| s.enter.t < 0.0 && 0.0 < s.exit.t));
             on
         };
@@ -194,10 +205,54 @@ impl Solid {
         // meets the primitive. Those points are sampled in every row.
         let spines: Vec<(DVec3, DVec3)> =
             leaves.iter().map(|l| (l.support(DVec3::NEG_Y), l.support(DVec3::Y))).collect();
-        let y_hints: Vec<f64> = spines.iter().flat_map(|(lo, hi)| [lo.y, 0.5 * (lo.y + hi.y), hi.y]).collect();
+        // Booleans can leave a region that no primitive's spine point falls
+        // in (a corner of an intersection): rays across the sampled
+        // direction, in a grid over the other two, find where the solid is.
+        let across = |dir: DVec3, u: DVec3, v: DVec3, out: &mut Vec<f64>, axis: usize| {
+            for i in 0..CROSS_RAYS {
+                for j in 0..CROSS_RAYS {
+                    let (fu, fv) =
+                        ((i as f64 + 0.5) / CROSS_RAYS as f64, (j as f64 + 0.5) / CROSS_RAYS as f64);
+                    let o = b.min + u * fu + v * fv - dir * ext.dot(dir);
+                    let ray = Ray::new(o, dir);
+                    for s in self.spans(&ray, 0.0, f64::INFINITY).as_slice() {
+                        let (p, q) = (ray.at(s.enter.t)[axis], ray.at(s.exit.t)[axis]);
+                        out.extend([p, 0.5 * (p + q), q]);
+                    }
+                }
+            }
+            rays.fetch_add((CROSS_RAYS * CROSS_RAYS) as u64, Ordering::Relaxed);
+        };
+        let supports: Vec<f64> = spines.iter().flat_map(|(lo, hi)| [lo.y, hi.y]).collect();
+        let mut y_hints: Vec<f64> = spines.iter().map(|(lo, hi)| 0.5 * (lo.y + hi.y)).collect();
+        across(DVec3::Y, DVec3::new(ext.x, 0.0, 0.0), DVec3::new(0.0, 0.0, ext.z), &mut y_hints, 1);
+        // And along y through every primitive's extreme points in x and z.
+        for l in leaves {
+            for u in [DVec3::X, DVec3::NEG_X, DVec3::Z, DVec3::NEG_Z] {
+                let p = l.support(u);
+                let ray = Ray::new(DVec3::new(p.x, b.min.y - ext.y, p.z), DVec3::Y);
+                for s in self.spans(&ray, 0.0, f64::INFINITY).as_slice() {
+                    let (p, q) = (ray.at(s.enter.t).y, ray.at(s.exit.t).y);
+                    y_hints.extend([p, 0.5 * (p + q), q]);
+                }
+            }
+        }
+        rays.fetch_add(4 * leaves.len() as u64, Ordering::Relaxed);
+        // The discovery points only need to split the range finely enough to
+        // isolate narrow regions: thin them to HINT_SPACING, but keep every
+        // primitive's extreme y exactly, since the row integral jumps there.
+        y_hints.sort_by(f64::total_cmp);
+        let mut thinned: Vec<f64> = Vec::with_capacity(y_hints.len());
+        for y in y_hints {
+            if thinned.last().is_none_or(|&last| y - last >= HINT_SPACING * ext.y) {
+                thinned.push(y);
+            }
+        }
+        thinned.extend(supports);
+        let y_hints = thinned;
         let solve = |tol: f64| {
             let row = |y: f64| -> Sample {
-                let x_hints: Vec<f64> = leaves
+                let mut x_hints: Vec<f64> = leaves
                     .iter()
                     .zip(&spines)
                     .filter(|(l, _)| l.bounds.min.y <= y && y <= l.bounds.max.y)
@@ -206,11 +261,34 @@ impl Solid {
                         [l.bounds.min.x, lo.x + (hi.x - lo.x) * s, l.bounds.max.x]
                     })
                     .collect();
+                // Across the row: at uniform heights, and through the spine
+                // point of every primitive the row meets.
+                let spine_z: Vec<f64> = spines
+                    .iter()
+                    .filter(|(lo, hi)| lo.y <= y && y <= hi.y)
+                    .map(|(lo, hi)| {
+                        lo.z + (hi.z - lo.z) * if hi.y > lo.y { (y - lo.y) / (hi.y - lo.y) } else { 0.5 }
+                    })
+                    .collect();
+                let heights = (0..CROSS_RAYS).map(|k| b.min.z + ext.z * (k as f64 + 0.5) / CROSS_RAYS as f64);
+                let mut across_rays = 0;
+                for z in heights.chain(spine_z.iter().copied()) {
+                    across_rays += 1;
+                    let ray = Ray::new(DVec3::new(b.min.x - ext.x, y, z), DVec3::X);
+                    for s in self.spans(&ray, 0.0, f64::INFINITY).as_slice() {
+                        let (p, q) = (ray.at(s.enter.t).x, ray.at(s.exit.t).x);
+                        x_hints.extend([p, 0.5 * (p + q), q]);
+                    }
+                }
+                rays.fetch_add(across_rays, Ordering::Relaxed);
                 let e = integrate(&|x| line_at(x, y), b.min.x, b.max.x, &x_hints, 0.25 * tol / ext.y, ext.z);
                 rays.fetch_add(e.evals, Ordering::Relaxed);
                 Sample { value: e.value, err: e.err, sig: e.sig }
             };
-            integrate(&row, b.min.y, b.max.y, &y_hints, 0.75 * tol, ext.x * ext.z)
+            // The row integral jumps only where a face perpendicular to y
+            // starts or ends, which is at a primitive's extreme y: those are
+            // the pieces' ends. Its kinks are found by halving.
+            integrate_pieces(&row, b.min.y, b.max.y, &y_hints, 0.75 * tol, ext.x * ext.z, Pieces::AtPoints)
         };
         // A coarse midpoint estimate sets the first absolute target.
         const COARSE: usize = 24;

@@ -729,3 +729,36 @@ fn empty_model_has_nothing() {
     assert_eq!(s.volume(1e-6).volume, 0.0);
     assert!(all_spans(&s, &Ray::new(DVec3::ZERO, DVec3::X)).is_empty());
 }
+
+/// The volume of a cube of side 2 cut by a concentric ball of radius 1.3:
+/// the ball minus six caps of height 0.3 (the caps do not meet, since the
+/// ball does not reach the cube's edges at distance √2).
+fn rounded_cube_volume() -> f64 {
+    let (r, h) = (1.3f64, 0.3f64);
+    4.0 / 3.0 * PI * r.powi(3) - 6.0 * PI * h * h * (3.0 * r - h) / 3.0
+}
+
+fn rounded_cube(rotate: &str) -> Solid {
+    let text = format!("rotate([{rotate}]) intersection() {{ cube(2, center = true); sphere(r = 1.3); }}");
+    Solid::build(&parse_model("rounded.scad", &text, Format::Scad).unwrap()).unwrap()
+}
+
+/// Regression (fixed). Before the fix, turned 30° about z (the rays' axis),
+/// the rounded cube came out 5.5e-5 below the exact volume with a bound of
+/// 5e-8: rows near the cube's corners met the intersection over a short x
+/// interval that no primitive's spine point fell in. Rays across each row now
+/// find where the solid is.
+#[test]
+fn volume_of_a_rounded_cube_turned_about_the_ray_axis() {
+    assert_volume("rounded cube turned 30° about z", &rounded_cube("0, 0, 30"), rounded_cube_volume());
+    assert_volume("rounded cube upright", &rounded_cube("0, 0, 0"), rounded_cube_volume());
+}
+
+/// Open: turned about a general axis, the rounded cube comes out 4.4e-7
+/// (6e-8 relative) below the exact volume, with a bound of 5.3e-8 at
+/// `rel_tol = 1e-6`: some narrow region is still missed by the sampling.
+#[test]
+#[ignore = "kernel bug: the volume bound misses a narrow region of a generally rotated rounded cube"]
+fn volume_of_a_rounded_cube_turned_about_a_general_axis() {
+    assert_volume("rounded cube turned (17, 29, 41)", &rounded_cube("17, 29, 41"), rounded_cube_volume());
+}

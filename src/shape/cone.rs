@@ -26,7 +26,9 @@ pub fn span(r0: f64, r1: f64, z0: f64, z1: f64, o: DVec3, d: DVec3, prec: Precis
     let c = o.x.mul_add(o.x, o.y.mul_add(o.y, -w0 * w0));
     let side = |t0, t1| LocalSpan { t0, p0: Part::Side, t1, p1: Part::Side };
     let clip = |s: LocalSpan| clip_slab(s, o.z, d.z, z0, z1, Part::Bottom, Part::Top, prec);
-    let tangent = |ta: f64, tb: f64| a > 0.0 && (tb - ta) * 0.5 * a <= (2.0 * r0.max(r1) * prec.noise * d.length_squared()).sqrt();
+    let tangent = |ta: f64, tb: f64| {
+        a > 0.0 && (tb - ta) * 0.5 * a <= (2.0 * r0.max(r1) * prec.noise * d.length_squared()).sqrt()
+    };
     let pieces: [Option<LocalSpan>; 2] = if a == 0.0 {
         // Parallel to a generator: 2 b t + c <= 0.
         if b == 0.0 {

@@ -1,0 +1,5 @@
+//! The RON reader on arbitrary text. The body is `raycsg::fuzzing::ron`, which
+//! `tests/fuzz_corpus.rs` also runs on this target's corpus.
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| raycsg::fuzzing::ron(data));

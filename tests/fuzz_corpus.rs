@@ -1,0 +1,120 @@
+//! Replays every input of every fuzz target's corpus (`fuzz/corpus/<target>/`)
+//! and every pinned crash (`tests/regressions/`) through the same bodies the
+//! fuzzer runs, so that `cargo test` exercises the targets without a fuzzer.
+
+use std::path::{Path, PathBuf};
+
+use raycsg::fuzzing;
+
+/// The files of a directory, sorted; none if it does not exist.
+fn files(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    let mut out: Vec<PathBuf> = entries
+        .map(|e| e.expect("a readable directory entry").path())
+        .filter(|p| p.is_file() && !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
+        .collect();
+    out.sort();
+    out
+}
+
+/// Runs `target` on every file of `fuzz/corpus/<name>/` and returns how many.
+fn replay(name: &str, target: fn(&[u8])) -> usize {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus").join(name);
+    let inputs = files(&dir);
+    for path in &inputs {
+        let data = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        // Name the input before running it, so a failure says which one.
+        eprintln!("{}", path.display());
+        target(&data);
+    }
+    inputs.len()
+}
+
+#[test]
+fn scad_corpus() {
+    assert!(replay("scad", fuzzing::scad) >= 4, "the scad corpus has its seeds");
+}
+
+#[test]
+fn ron_corpus() {
+    assert!(replay("ron", fuzzing::ron) >= 4, "the ron corpus has its seeds");
+}
+
+#[test]
+fn classify_corpus() {
+    assert!(replay("classify", fuzzing::classify) >= 8, "the classify corpus has its seeds");
+}
+
+/// Pinned crash inputs of bugs still open: each has its own ignored test
+/// below, and `regressions` skips it until the bug is fixed.
+const OPEN: &[&str] = &["classify_point_where_two_cutter_boxes_meet.bin"];
+
+fn regression(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/regressions").join(name)
+}
+
+/// Runs one pinned input through the target its extension names: `.scad`
+/// and `.csg` the OpenSCAD reader, `.ron` the RON reader, `.bin` `classify`.
+fn replay_regression(path: &Path) {
+    let data = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    eprintln!("{}", path.display());
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("scad" | "csg") => fuzzing::scad(&data),
+        Some("ron") => fuzzing::ron(&data),
+        Some("bin") => fuzzing::classify(&data),
+        _ => panic!("{}: unknown regression kind (expected .scad, .csg, .ron or .bin)", path.display()),
+    }
+}
+
+/// Every pinned crash input of a fixed bug (`tests/regressions/`).
+#[test]
+fn regressions() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/regressions");
+    for path in files(&dir) {
+        let open = path.file_name().and_then(|n| n.to_str()).is_some_and(|n| OPEN.contains(&n));
+        if !open {
+            replay_regression(&path);
+        }
+    }
+    for name in OPEN {
+        assert!(regression(name).is_file(), "{name} is listed as open but missing");
+    }
+}
+
+/// Found by `classify`: the midpoint of a ray's span through a ball lies on
+/// the corner where two subtracted boxes touch, and classifies as `out`.
+///
+/// The minimal case: a ball less two boxes that share only the z axis,
+/// one in the octant (+x, −y, +z), one in (−x, +y, ±z). The origin lies on
+/// the boundary of the result, so it is `on`; but each of the three axis
+/// rays through it lies in faces of both boxes, whose closed spans fuse
+/// across the origin, so every ray votes "outside" and no span end is near.
+/// A point 1e-12 away along (1, 1, 1) classifies as `on`.
+#[test]
+#[ignore = "kernel bug: classify says out for a point on the edge where two subtracted boxes meet"]
+fn classify_point_where_two_cutter_boxes_meet() {
+    use glam::DVec3;
+    use raycsg::csg::Solid;
+    use raycsg::load::{Format, parse_model};
+    use raycsg::query::Class;
+
+    let text = "difference() {
+        sphere(2);
+        translate([0, -1, 0]) cube(1);
+        translate([-1, 0, -1]) cube([1, 1, 2]);
+    }";
+    let solid = Solid::build(&parse_model("edge.scad", text, Format::Scad).expect("parses")).expect("builds");
+    assert_eq!(solid.classify(DVec3::splat(1e-12)), Class::On);
+    assert_eq!(solid.classify(DVec3::splat(0.5)), Class::In);
+    assert_eq!(solid.classify(DVec3::new(0.5, -0.5, 0.5)), Class::Out);
+    assert_eq!(solid.classify(DVec3::ZERO), Class::On, "the origin is on the boundary");
+    replay_regression(&regression("classify_point_where_two_cutter_boxes_meet.bin"));
+}
+
+/// The generator of `classify` writes models both readers accept, and the
+/// checks run: an all-zero input is a sphere of radius 1/4 and one ray.
+#[test]
+fn classify_smallest_input() {
+    fuzzing::classify(&[]);
+    fuzzing::classify(&[0; 64]);
+}
