@@ -414,6 +414,10 @@ impl Solid {
             let first = f.next == f.start;
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
                 f.acc = v;
+            } else if op == BoolOp::Union {
+                // Gathered unsorted and merged once when the union completes:
+                // folding pairwise would be quadratic in the children hit.
+                f.acc.append_unsorted(&v);
             } else if !v.is_empty() || op == BoolOp::Intersection {
                 f.acc = match op {
                     BoolOp::Union => f.acc.union(&v, eps),
@@ -424,8 +428,11 @@ impl Solid {
             f.next += 1;
             let done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
             if done {
-                let f = scratch.stack.pop().expect("frame exists");
+                let mut f = scratch.stack.pop().expect("frame exists");
                 scratch.cands.truncate(f.start as usize);
+                if op == BoolOp::Union {
+                    f.acc.regularize(eps);
+                }
                 value = Some(f.acc);
             } else if op != BoolOp::Union {
                 // The result lies within the accumulated spans: later operands
@@ -579,10 +586,13 @@ fn combine_pending(pending: &mut Vec<Pending>, op: BoolOp, kids: &[Option<u32>])
     if list.len() == 1 {
         return Some(list[0]);
     }
+    // From the direct children: a spliced child's box already bounds its
+    // own children, and folding over the spliced list would make nested
+    // chains quadratic.
     let bounds = match op {
-        BoolOp::Union => list.iter().fold(Aabb::EMPTY, |b, &c| b.union(&pending[c as usize].bounds)),
+        BoolOp::Union => kids.iter().flatten().fold(Aabb::EMPTY, |b, &c| b.union(&pending[c as usize].bounds)),
         BoolOp::Intersection => {
-            let b = list.iter().fold(Aabb::new(DVec3::NEG_INFINITY, DVec3::INFINITY), |b, &c| {
+            let b = kids.iter().flatten().fold(Aabb::new(DVec3::NEG_INFINITY, DVec3::INFINITY), |b, &c| {
                 b.intersection(&pending[c as usize].bounds)
             });
             if b.is_empty() {

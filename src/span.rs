@@ -196,6 +196,26 @@ impl SpanList {
         self.spans.push(s);
     }
 
+    /// Appends `other`'s spans without merging: the list is unsorted until
+    /// [`SpanList::regularize`] runs (a union gathering its operands).
+    pub(crate) fn append_unsorted(&mut self, other: &Self) {
+        self.spans.extend_from_slice(&other.spans);
+    }
+
+    /// Sorts, merges and regularizes spans gathered by
+    /// [`SpanList::append_unsorted`]: their union.
+    pub(crate) fn regularize(&mut self, eps: f64) {
+        if self.spans.windows(2).all(|w| w[1].enter.t - w[0].exit.t > eps) {
+            return;
+        }
+        let mut raw = std::mem::take(&mut self.spans);
+        raw.sort_by(|a, b| a.enter.t.total_cmp(&b.enter.t));
+        for s in raw {
+            self.push_raw(s, eps);
+        }
+        self.drop_short(eps);
+    }
+
     fn drop_short(&mut self, eps: f64) {
         self.spans.retain(|s| s.len() > eps);
     }
