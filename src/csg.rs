@@ -590,7 +590,9 @@ fn combine_pending(pending: &mut Vec<Pending>, op: BoolOp, kids: &[Option<u32>])
     // own children, and folding over the spliced list would make nested
     // chains quadratic.
     let bounds = match op {
-        BoolOp::Union => kids.iter().flatten().fold(Aabb::EMPTY, |b, &c| b.union(&pending[c as usize].bounds)),
+        BoolOp::Union => {
+            kids.iter().flatten().fold(Aabb::EMPTY, |b, &c| b.union(&pending[c as usize].bounds))
+        }
         BoolOp::Intersection => {
             let b = kids.iter().flatten().fold(Aabb::new(DVec3::NEG_INFINITY, DVec3::INFINITY), |b, &c| {
                 b.intersection(&pending[c as usize].bounds)

@@ -38,6 +38,8 @@
 //! # Ok::<(), raycsg::error::Error>(())
 //! ```
 #![warn(missing_docs)]
+// `!(a > b)` is used on purpose: it is true for NaN, which must be rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod aabb;
 pub mod bench;

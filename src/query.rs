@@ -139,11 +139,35 @@ impl Solid {
                 }
             }
         }
+        let near_surface = !tangents.is_empty();
         for n in tangents {
             let (u, v) = n.any_orthonormal_pair();
             for dir in [u, v] {
                 if cast(dir, &mut votes) {
                     return Class::On;
+                }
+            }
+        }
+        // Where faces of several operands meet at p (a corner between two
+        // cutters, say), every ray through p may lie in a face. Points just
+        // off p along the diagonals, 0.9 tolerances away, lie in none: if
+        // they disagree, p is on the boundary.
+        if near_surface && votes.iter().all(|&v| v == votes[0]) {
+            let inside = votes[0];
+            for sx in [-1.0, 1.0] {
+                for sy in [-1.0, 1.0] {
+                    for sz in [-1.0, 1.0] {
+                        let q = p + DVec3::new(sx, sy, sz) * (0.9 * tol / 3f64.sqrt());
+                        let mut off = Vec::with_capacity(3);
+                        for dir in AXES {
+                            let ray = Ray::new(q, dir);
+                            let spans = self.spans_with(&ray, f64::NEG_INFINITY, f64::INFINITY, &mut scratch);
+                            off.push(spans.as_slice().iter().any(|s| s.enter.t < 0.0 && 0.0 < s.exit.t));
+                        }
+                        if (off.iter().filter(|&&v| v).count() >= 2) != inside {
+                            return Class::On;
+                        }
+                    }
                 }
             }
         }

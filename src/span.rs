@@ -185,13 +185,13 @@ impl SpanList {
     /// Appends a span that starts at or after every span already held,
     /// fusing it with the last one when the gap is at most `eps`.
     fn push_raw(&mut self, s: Span, eps: f64) {
-        if let Some(last) = self.spans.last_mut() {
-            if s.enter.t - last.exit.t <= eps {
-                if s.exit.t > last.exit.t {
-                    last.exit = s.exit;
-                }
-                return;
+        if let Some(last) = self.spans.last_mut()
+            && s.enter.t - last.exit.t <= eps
+        {
+            if s.exit.t > last.exit.t {
+                last.exit = s.exit;
             }
+            return;
         }
         self.spans.push(s);
     }

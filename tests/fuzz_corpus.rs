@@ -47,7 +47,7 @@ fn classify_corpus() {
 
 /// Pinned crash inputs of bugs still open: each has its own ignored test
 /// below, and `regressions` skips it until the bug is fixed.
-const OPEN: &[&str] = &["classify_point_where_two_cutter_boxes_meet.bin"];
+const OPEN: &[&str] = &[];
 
 fn regression(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/regressions").join(name)
@@ -81,7 +81,7 @@ fn regressions() {
     }
 }
 
-/// Found by `classify`: the midpoint of a ray's span through a ball lies on
+/// Regression (fixed), found by `classify`: the midpoint of a ray's span through a ball lies on
 /// the corner where two subtracted boxes touch, and classifies as `out`.
 ///
 /// The minimal case: a ball less two boxes that share only the z axis,
@@ -91,7 +91,6 @@ fn regressions() {
 /// across the origin, so every ray votes "outside" and no span end is near.
 /// A point 1e-12 away along (1, 1, 1) classifies as `on`.
 #[test]
-#[ignore = "kernel bug: classify says out for a point on the edge where two subtracted boxes meet"]
 fn classify_point_where_two_cutter_boxes_meet() {
     use glam::DVec3;
     use raycsg::csg::Solid;
