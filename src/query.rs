@@ -178,6 +178,15 @@ impl Solid {
         }
     }
 
+    /// Appends coordinate `axis` of the ends and middle of every span of `ray`
+    /// (for `t >= 0`): places where the solid is, to sample.
+    fn span_marks(&self, ray: &Ray, axis: usize, out: &mut Vec<f64>) {
+        for s in self.spans(ray, 0.0, f64::INFINITY).as_slice() {
+            let (p, q) = (ray.at(s.enter.t)[axis], ray.at(s.exit.t)[axis]);
+            out.extend([p, 0.5 * (p + q), q]);
+        }
+    }
+
     /// The segments of `ray` inside the solid, for `t >= 0`, in order. A
     /// segment that starts before the origin (beyond the tolerance) starts at
     /// `t = 0` with no entry hit.
@@ -238,11 +247,7 @@ impl Solid {
                     let (fu, fv) =
                         ((i as f64 + 0.5) / CROSS_RAYS as f64, (j as f64 + 0.5) / CROSS_RAYS as f64);
                     let o = b.min + u * fu + v * fv - dir * ext.dot(dir);
-                    let ray = Ray::new(o, dir);
-                    for s in self.spans(&ray, 0.0, f64::INFINITY).as_slice() {
-                        let (p, q) = (ray.at(s.enter.t)[axis], ray.at(s.exit.t)[axis]);
-                        out.extend([p, 0.5 * (p + q), q]);
-                    }
+                    self.span_marks(&Ray::new(o, dir), axis, out);
                 }
             }
             rays.fetch_add((CROSS_RAYS * CROSS_RAYS) as u64, Ordering::Relaxed);
@@ -254,11 +259,7 @@ impl Solid {
         for l in leaves {
             for u in [DVec3::X, DVec3::NEG_X, DVec3::Z, DVec3::NEG_Z] {
                 let p = l.support(u);
-                let ray = Ray::new(DVec3::new(p.x, b.min.y - ext.y, p.z), DVec3::Y);
-                for s in self.spans(&ray, 0.0, f64::INFINITY).as_slice() {
-                    let (p, q) = (ray.at(s.enter.t).y, ray.at(s.exit.t).y);
-                    y_hints.extend([p, 0.5 * (p + q), q]);
-                }
+                self.span_marks(&Ray::new(DVec3::new(p.x, b.min.y - ext.y, p.z), DVec3::Y), 1, &mut y_hints);
             }
         }
         rays.fetch_add(4 * leaves.len() as u64, Ordering::Relaxed);
@@ -298,11 +299,7 @@ impl Solid {
                 let mut across_rays = 0;
                 for z in heights.chain(spine_z.iter().copied()) {
                     across_rays += 1;
-                    let ray = Ray::new(DVec3::new(b.min.x - ext.x, y, z), DVec3::X);
-                    for s in self.spans(&ray, 0.0, f64::INFINITY).as_slice() {
-                        let (p, q) = (ray.at(s.enter.t).x, ray.at(s.exit.t).x);
-                        x_hints.extend([p, 0.5 * (p + q), q]);
-                    }
+                    self.span_marks(&Ray::new(DVec3::new(b.min.x - ext.x, y, z), DVec3::X), 0, &mut x_hints);
                 }
                 rays.fetch_add(across_rays, Ordering::Relaxed);
                 let e = integrate(&|x| line_at(x, y), b.min.x, b.max.x, &x_hints, 0.25 * tol / ext.y, ext.z);
