@@ -524,59 +524,44 @@ impl Solid {
     }
 }
 
+/// Appends `c` to `list`, or, when it is a boolean of kind `flat`, moves its
+/// children there instead.
+fn push_flat(list: &mut Vec<u32>, pending: &mut [Pending], c: u32, flat: BoolOp) {
+    if pending[c as usize].kind == Kind::Bool(flat) {
+        list.append(&mut pending[c as usize].children);
+    } else {
+        list.push(c);
+    }
+}
+
 /// Combines compiled children under `op`, flattening and simplifying.
+/// Chains of one commutative operator merge small into large (the longest
+/// child list is taken whole), so even 100 000-level chains stay linear.
 fn combine_pending(pending: &mut Vec<Pending>, op: BoolOp, kids: &[Option<u32>]) -> Option<u32> {
-    let splice = |p: &Pending, as_op: BoolOp| p.kind == Kind::Bool(as_op);
     let mut list: Vec<u32> = Vec::new();
     match op {
-        BoolOp::Union => {
-            // Small-to-large: take the biggest union child's list as the base.
+        BoolOp::Union | BoolOp::Intersection => {
+            if op == BoolOp::Intersection && kids.iter().any(Option::is_none) {
+                return None;
+            }
             let mut live: Vec<u32> = kids.iter().flatten().copied().collect();
-            if let Some(big) = live
-                .iter()
-                .enumerate()
-                .filter(|(_, c)| splice(&pending[**c as usize], BoolOp::Union))
-                .max_by_key(|(_, c)| pending[**c as usize].children.len())
-                .map(|(i, _)| i)
+            let same = |c: u32| pending[c as usize].kind == Kind::Bool(op);
+            if let Some(big) = (0..live.len())
+                .filter(|&i| same(live[i]))
+                .max_by_key(|&i| pending[live[i] as usize].children.len())
             {
-                let c = live.swap_remove(big);
-                list = std::mem::take(&mut pending[c as usize].children);
+                list = std::mem::take(&mut pending[live.swap_remove(big) as usize].children);
             }
             for c in live {
-                if splice(&pending[c as usize], BoolOp::Union) {
-                    let more = std::mem::take(&mut pending[c as usize].children);
-                    list.extend(more);
-                } else {
-                    list.push(c);
-                }
-            }
-        }
-        BoolOp::Intersection => {
-            for &k in kids {
-                let c = k?;
-                if splice(&pending[c as usize], BoolOp::Intersection) {
-                    let more = std::mem::take(&mut pending[c as usize].children);
-                    list.extend(more);
-                } else {
-                    list.push(c);
-                }
+                push_flat(&mut list, pending, c, op);
             }
         }
         BoolOp::Difference => {
             let first = (*kids.first()?)?;
-            if splice(&pending[first as usize], BoolOp::Difference) {
-                list = std::mem::take(&mut pending[first as usize].children);
-            } else {
-                list.push(first);
-            }
+            push_flat(&mut list, pending, first, BoolOp::Difference);
             for &c in kids[1..].iter().flatten() {
                 // A − (B ∪ C) = A − B − C.
-                if splice(&pending[c as usize], BoolOp::Union) {
-                    let more = std::mem::take(&mut pending[c as usize].children);
-                    list.extend(more);
-                } else {
-                    list.push(c);
-                }
+                push_flat(&mut list, pending, c, BoolOp::Union);
             }
         }
     }

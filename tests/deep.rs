@@ -289,3 +289,27 @@ fn union_of_100000_spheres() {
 // (about 0.8 s for 10 000 levels in a release build, ten times that
 // unoptimized). The models above keep their rays off the first path where
 // the answer does not need it.
+
+/// 100 000 nested intersections, each of a ball of radius 2 + k/100 000 about
+/// the origin with the next level: their intersection is the smallest ball,
+/// radius 2. Flattening merges the chain into one n-ary intersection.
+#[test]
+fn scad_intersection_nested_100000_deep() {
+    const DEPTH: usize = 100_000;
+    let mut text = String::with_capacity(DEPTH * 40);
+    for k in 0..DEPTH {
+        text.push_str(&format!(
+            "intersection() {{ sphere(r = {});\n",
+            2.0 + (DEPTH - k) as f64 / DEPTH as f64
+        ));
+    }
+    text.push_str("sphere(r = 2);\n");
+    for _ in 0..DEPTH {
+        text.push_str("}\n");
+    }
+    let s = solid("deep-intersection.scad", &text, Format::Scad);
+    assert_eq!(s.primitive_count(), DEPTH + 1);
+    assert!(s.tree_depth() <= 2, "the chain flattens: depth {}", s.tree_depth());
+    assert_segments(&segments(&s, DVec3::new(-10.0, 0.0, 0.0), DVec3::X), &[(8.0, 12.0)]);
+    assert_classes(&s, &[([0.0, 0.0, 1.9], Class::In), ([0.0, 2.05, 0.0], Class::Out)]);
+}
