@@ -36,13 +36,43 @@ impl BenchCamera {
     /// The primary ray through the centre of pixel `(i, j)` of `w × h`.
     #[must_use]
     pub fn ray(&self, i: u32, j: u32, w: u32, h: u32) -> Ray {
+        self.frame(w, h).ray(i, j)
+    }
+
+    /// The camera's frame for a `w × h` image, computed once per image.
+    #[must_use]
+    pub fn frame(&self, w: u32, h: u32) -> CameraFrame {
         let fwd = (self.look_at - self.eye).normalize();
         let right = fwd.cross(self.up).normalize();
         let up = right.cross(fwd);
         let half = (self.hfov_deg.to_radians() / 2.0).tan();
-        let sx = ((f64::from(i) + 0.5) / f64::from(w) * 2.0 - 1.0) * half;
-        let sy = (1.0 - (f64::from(j) + 0.5) / f64::from(h) * 2.0) * half * f64::from(h) / f64::from(w);
-        Ray::new(self.eye, fwd + right * sx + up * sy)
+        let (fw, fh) = (f64::from(w), f64::from(h));
+        CameraFrame {
+            eye: self.eye,
+            corner: fwd - right * half + up * (half * fh / fw),
+            dx: right * (2.0 * half / fw),
+            dy: -up * (2.0 * half / fw),
+        }
+    }
+}
+
+/// A camera's pixel grid in world space.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraFrame {
+    eye: DVec3,
+    /// The direction through the image's top-left corner.
+    corner: DVec3,
+    /// One pixel to the right.
+    dx: DVec3,
+    /// One pixel down.
+    dy: DVec3,
+}
+
+impl CameraFrame {
+    /// The primary ray through the centre of pixel `(i, j)`.
+    #[must_use]
+    pub fn ray(&self, i: u32, j: u32) -> Ray {
+        Ray::new(self.eye, self.corner + self.dx * (f64::from(i) + 0.5) + self.dy * (f64::from(j) + 0.5))
     }
 }
 
@@ -84,6 +114,7 @@ pub fn primary_rays(
     runs: u32,
 ) -> BenchResult {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let frame = cam.frame(w, h);
     let mut best = f64::INFINITY;
     let mut hits = 0;
     for _ in 0..runs.max(1) {
@@ -94,7 +125,7 @@ pub fn primary_rays(
                 .map_init(Scratch::default, |scratch, j| {
                     (0..w)
                         .filter(|&i| {
-                            let ray = cam.ray(i, j, w, h);
+                            let ray = frame.ray(i, j);
                             !solid.spans_with(&ray, 0.0, f64::INFINITY, scratch).is_empty()
                         })
                         .count() as u64

@@ -105,7 +105,7 @@ impl Span {
 }
 
 /// Storage for spans: a few inline, more on the heap.
-pub type SpanVec = SmallVec<[Span; 4]>;
+pub type SpanVec = SmallVec<[Span; 2]>;
 
 /// A sorted, disjoint list of spans, regularized at a tolerance: no gap and
 /// no span is shorter than the tolerance it was built with.
