@@ -77,6 +77,13 @@ fn hit_key(h: &Hit) -> u64 {
 /// Rays across each integration direction, per row (and squared for the
 /// outer integral), that locate the solid for the sampling hints.
 const CROSS_RAYS: usize = 8;
+/// Climbs to the solid's extreme points start from at most this many
+/// primitives' own extremes (and from the grid of cross rays).
+const MAX_CLIMB_LEAVES: usize = 64;
+/// A climb's first step, as a fraction of the extent across the climb.
+const CLIMB_START: f64 = 1.0 / 16.0;
+/// A climb stops when its step falls below this fraction of the diagonal.
+const CLIMB_END: f64 = 1e-9;
 /// Discovery points closer than this fraction of the extent are merged.
 const HINT_SPACING: f64 = 1e-3;
 
@@ -239,30 +246,64 @@ impl Solid {
         let spines: Vec<(DVec3, DVec3)> =
             leaves.iter().map(|l| (l.support(DVec3::NEG_Y), l.support(DVec3::Y))).collect();
         // Booleans can leave a region that no primitive's spine point falls
-        // in (a corner of an intersection): rays across the sampled
-        // direction, in a grid over the other two, find where the solid is.
-        let across = |dir: DVec3, u: DVec3, v: DVec3, out: &mut Vec<f64>, axis: usize| {
-            for i in 0..CROSS_RAYS {
-                for j in 0..CROSS_RAYS {
-                    let (fu, fv) =
-                        ((i as f64 + 0.5) / CROSS_RAYS as f64, (j as f64 + 0.5) / CROSS_RAYS as f64);
-                    let o = b.min + u * fu + v * fv - dir * ext.dot(dir);
-                    self.span_marks(&Ray::new(o, dir), axis, out);
-                }
-            }
-            rays.fetch_add((CROSS_RAYS * CROSS_RAYS) as u64, Ordering::Relaxed);
+        // in (a corner of an intersection). Lines along y, inside the
+        // solid, find where it is: each line (x, z, [y0, y1]) is a hint for
+        // the rows it crosses. They come from a grid over x and z, from the
+        // primitives' extreme points in x and z, and from climbing to the
+        // solid's own extreme points in y (its tips, where the cross-section
+        // shrinks below any grid).
+        let y_spans = |x: f64, z: f64| -> Vec<(f64, f64)> {
+            rays.fetch_add(1, Ordering::Relaxed);
+            let ray = Ray::new(DVec3::new(x, b.min.y - ext.y, z), DVec3::Y);
+            let spans = self.spans(&ray, 0.0, f64::INFINITY);
+            spans.as_slice().iter().map(|s| (ray.at(s.enter.t).y, ray.at(s.exit.t).y)).collect()
         };
-        let supports: Vec<f64> = spines.iter().flat_map(|(lo, hi)| [lo.y, hi.y]).collect();
-        let mut y_hints: Vec<f64> = spines.iter().map(|(lo, hi)| 0.5 * (lo.y + hi.y)).collect();
-        across(DVec3::Y, DVec3::new(ext.x, 0.0, 0.0), DVec3::new(0.0, 0.0, ext.z), &mut y_hints, 1);
-        // And along y through every primitive's extreme points in x and z.
-        for l in leaves {
-            for u in [DVec3::X, DVec3::NEG_X, DVec3::Z, DVec3::NEG_Z] {
-                let p = l.support(u);
-                self.span_marks(&Ray::new(DVec3::new(p.x, b.min.y - ext.y, p.z), DVec3::Y), 1, &mut y_hints);
+        let mut starts: Vec<(f64, f64)> = Vec::new();
+        for i in 0..CROSS_RAYS {
+            for j in 0..CROSS_RAYS {
+                let (fu, fv) = ((i as f64 + 0.5) / CROSS_RAYS as f64, (j as f64 + 0.5) / CROSS_RAYS as f64);
+                starts.push((b.min.x + ext.x * fu, b.min.z + ext.z * fv));
             }
         }
-        rays.fetch_add(4 * leaves.len() as u64, Ordering::Relaxed);
+        for l in leaves.iter().take(MAX_CLIMB_LEAVES) {
+            for u in [DVec3::X, DVec3::NEG_X, DVec3::Z, DVec3::NEG_Z, DVec3::Y, DVec3::NEG_Y] {
+                let p = l.support(u);
+                starts.push((p.x, p.z));
+            }
+        }
+        let mut lines: Vec<(f64, f64, f64, f64)> = Vec::new();
+        for &(x, z) in &starts {
+            let spans = y_spans(x, z);
+            if spans.is_empty() {
+                continue;
+            }
+            lines.extend(spans.iter().map(|&(y0, y1)| (x, z, y0, y1)));
+            // Climb to the highest exit and the lowest entry near this line.
+            for sign in [1.0, -1.0] {
+                let reach = |x: f64, z: f64| -> f64 {
+                    let sp = y_spans(x, z);
+                    let far = if sign > 0.0 { sp.last().map(|s| s.1) } else { sp.first().map(|s| -s.0) };
+                    far.unwrap_or(f64::NEG_INFINITY)
+                };
+                let (mut x, mut z, mut best) = (x, z, reach(x, z));
+                let mut step = CLIMB_START * ext.x.max(ext.z);
+                while step > CLIMB_END * ext.length() {
+                    let moves = [(x + step, z), (x - step, z), (x, z + step), (x, z - step)];
+                    match moves
+                        .iter()
+                        .map(|&(mx, mz)| (mx, mz, reach(mx, mz)))
+                        .max_by(|a, b| a.2.total_cmp(&b.2))
+                    {
+                        Some((mx, mz, r)) if r > best => (x, z, best) = (mx, mz, r),
+                        _ => step *= 0.5,
+                    }
+                }
+                lines.extend(y_spans(x, z).iter().map(|&(y0, y1)| (x, z, y0, y1)));
+            }
+        }
+        let supports: Vec<f64> = spines.iter().flat_map(|(lo, hi)| [lo.y, hi.y]).collect();
+        let mut y_hints: Vec<f64> = spines.iter().map(|(lo, hi)| 0.5 * (lo.y + hi.y)).collect();
+        y_hints.extend(lines.iter().flat_map(|l| [l.2, 0.5 * (l.2 + l.3), l.3]));
         // The discovery points only need to split the range finely enough to
         // isolate narrow regions: thin them to HINT_SPACING, but keep every
         // primitive's extreme y exactly, since the row integral jumps there.
@@ -296,6 +337,10 @@ impl Solid {
                     })
                     .collect();
                 let heights = (0..CROSS_RAYS).map(|k| b.min.z + ext.z * (k as f64 + 0.5) / CROSS_RAYS as f64);
+                let on_lines: Vec<(f64, f64)> =
+                    lines.iter().filter(|l| l.2 <= y && y <= l.3).map(|l| (l.0, l.1)).collect();
+                x_hints.extend(on_lines.iter().map(|l| l.0));
+                let heights = heights.chain(on_lines.iter().map(|l| l.1));
                 let mut across_rays = 0;
                 for z in heights.chain(spine_z.iter().copied()) {
                     across_rays += 1;

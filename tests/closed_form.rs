@@ -754,11 +754,12 @@ fn volume_of_a_rounded_cube_turned_about_the_ray_axis() {
     assert_volume("rounded cube upright", &rounded_cube("0, 0, 0"), rounded_cube_volume());
 }
 
-/// Open: turned about a general axis, the rounded cube comes out 4.4e-7
-/// (6e-8 relative) below the exact volume, with a bound of 5.3e-8 at
-/// `rel_tol = 1e-6`: some narrow region is still missed by the sampling.
+/// Regression (fixed). Before the fix: turned about a general axis, the
+/// rounded cube came out 4.4e-7 (6e-8 relative) below the exact volume, with
+/// a bound of 5.3e-8 at `rel_tol = 1e-6`: rows near the solid's extreme y
+/// met a cross-section too small for any hint. Climbing to the solid's own
+/// extreme points in y now supplies lines inside those tips.
 #[test]
-#[ignore = "kernel bug: the volume bound misses a narrow region of a generally rotated rounded cube"]
 fn volume_of_a_rounded_cube_turned_about_a_general_axis() {
     assert_volume("rounded cube turned (17, 29, 41)", &rounded_cube("17, 29, 41"), rounded_cube_volume());
 }
