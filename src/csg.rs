@@ -71,6 +71,16 @@ impl Leaf {
         Some(Span::new(hit(t0, s.p0), hit(t1, s.p1)))
     }
 
+    /// A lower bound on the world distance from `p` to the leaf's surface
+    /// (the local bound shrunk by the largest stretch of the local frame).
+    #[must_use]
+    pub fn surface_distance_bound(&self, p: DVec3) -> f64 {
+        let m = self.local_from_world.matrix3;
+        let stretch =
+            (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt();
+        self.prim.surface_distance_bound(self.local_from_world.transform_point3(p)) / stretch
+    }
+
     /// A world point of the leaf farthest along world direction `u`.
     #[must_use]
     pub fn support(&self, u: DVec3) -> DVec3 {

@@ -218,9 +218,9 @@ fn check_ray(solid: &Solid, ray: &Ray, (lo, len): (f64, f64), text: &str) {
             "exit normal {n_out} faces against the ray in {s:?} {}",
             ctx()
         );
-        // A span barely longer than the tolerance may be a sliver at an apex
-        // or an edge, whose axis rays are all shorter than the tolerance.
-        if s.len() > margin {
+        // Even a sliver at an apex or an edge, whose axis rays may all be
+        // shorter than the tolerance, has a midpoint that is in or on.
+        {
             let mid = ray.at(0.5 * (s.enter.t + s.exit.t));
             let class = solid.classify(mid);
             assert!(class != Class::Out, "midpoint {mid} of {s:?} classifies as out {}", ctx());

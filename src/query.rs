@@ -146,7 +146,10 @@ impl Solid {
                 }
             }
         }
-        let near_surface = !tangents.is_empty();
+        // Near an apex, edge or corner no ray through p may have a span end
+        // close to it: the primitives' own distance bounds tell.
+        let near_surface = !tangents.is_empty()
+            || self.leaves().iter().any(|l| l.bounds.contains(p) && l.surface_distance_bound(p) <= tol);
         for n in tangents {
             let (u, v) = n.any_orthonormal_pair();
             for dir in [u, v] {

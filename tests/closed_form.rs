@@ -763,3 +763,24 @@ fn volume_of_a_rounded_cube_turned_about_the_ray_axis() {
 fn volume_of_a_rounded_cube_turned_about_a_general_axis() {
     assert_volume("rounded cube turned (17, 29, 41)", &rounded_cube("17, 29, 41"), rounded_cube_volume());
 }
+
+/// Points within the tolerance of a cone's apex or a box's corner, outside
+/// the solid, are `on`, although no axis ray through them meets the solid
+/// (or meets it over less than the tolerance). Slightly farther, `out`.
+/// Regression (fixed): a point 2.4e-9 from an apex, with a tolerance of
+/// 6e-9, classified `out`.
+#[test]
+fn points_near_an_apex_or_a_corner_are_on() {
+    let cone =
+        Solid::build(&parse_model("apex.ron", "Cone(h: 1, r1: 1, r2: 0)", Format::Ron).unwrap()).unwrap();
+    let tol = cone.tolerance().linear;
+    let apex = DVec3::new(0.0, 0.0, 1.0);
+    assert_eq!(cone.classify(apex + DVec3::Z * (0.5 * tol)), Class::On);
+    assert_eq!(cone.classify(apex + DVec3::Z * (10.0 * tol)), Class::Out);
+    let cube = Solid::build(&parse_model("corner.ron", "Box(size: 1)", Format::Ron).unwrap()).unwrap();
+    let tol = cube.tolerance().linear;
+    // Along the diagonal, the distance to the corner is √3 times the offset.
+    let off = |k: f64| DVec3::ONE + DVec3::ONE * (k * tol / 3f64.sqrt());
+    assert_eq!(cube.classify(off(0.5)), Class::On);
+    assert_eq!(cube.classify(off(10.0)), Class::Out);
+}

@@ -149,6 +149,25 @@ impl Primitive {
         }
     }
 
+    /// A lower bound on the distance from local point `p` to the surface,
+    /// exact near faces and on the inside: the largest of the signed
+    /// distances to the bounding surfaces outside, the smallest inside.
+    #[must_use]
+    pub fn surface_distance_bound(&self, p: DVec3) -> f64 {
+        let rho = glam::DVec2::new(p.x, p.y).length();
+        let g = match *self {
+            Self::Sphere { r } => p.length() - r,
+            Self::Cuboid { min, max } => (min - p).max(p - max).max_element(),
+            Self::Cylinder { r, z0, z1 } => (rho - r).max(z0 - p.z).max(p.z - z1),
+            Self::Cone { r0, r1, z0, z1 } => {
+                let k = (r1 - r0) / (z1 - z0);
+                let w = r0 + k * (p.z - z0);
+                ((rho - w) / k.hypot(1.0)).max(z0 - p.z).max(p.z - z1)
+            }
+        };
+        g.abs()
+    }
+
     /// The local bounding box.
     #[must_use]
     pub fn local_bounds(&self) -> Aabb {
