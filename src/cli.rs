@@ -84,6 +84,10 @@ pub enum Command {
     },
 }
 
+/// The smallest `--rel-tol`: below it the rounding of the span lengths
+/// themselves dominates, and refinement would not converge.
+pub const MIN_REL_TOL: f64 = 1e-12;
+
 /// The built-in example: the reference CAD-like model.
 pub const EXAMPLE_NAME: &str = "csg-scenes/bench1.scad";
 /// Its text.
@@ -123,8 +127,10 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             }
         }
         Some(Command::Volume { model, rel_tol, json }) => {
-            if !(rel_tol > 0.0 && rel_tol < 1.0) {
-                return Err(Error::Usage(format!("--rel-tol must be between 0 and 1, found {rel_tol}")));
+            if !(MIN_REL_TOL..1.0).contains(&rel_tol) {
+                return Err(Error::Usage(format!(
+                    "--rel-tol must be at least {MIN_REL_TOL:e} and below 1, found {rel_tol:e}"
+                )));
             }
             let solid = load_solid(&model)?;
             let v = solid.volume(rel_tol);
@@ -174,8 +180,12 @@ pub fn summary(solid: &Solid) -> String {
     )
 }
 
-/// A number printed with up to 6 significant decimals and no trailing zeros.
+/// A number printed with up to 6 decimals and no trailing zeros, or in
+/// scientific notation when it is very large or very small.
 fn g(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e12).contains(&x.abs()) {
+        return format!("{x:.6e}");
+    }
     let s = format!("{x:.6}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     if s == "-0" { "0".to_owned() } else { s.to_owned() }

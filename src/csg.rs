@@ -18,7 +18,7 @@ use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
 use crate::shape::Precision;
 use crate::span::{Hit, Span, SpanList};
-use crate::tol::{TANGENT_ULPS, Tolerance};
+use crate::tol::{MAX_COORD, MIN_SIZE, TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
 
 /// A primitive placed in the world.
@@ -268,7 +268,58 @@ impl Solid {
             let kids: Vec<Option<u32>> = m.children.iter().map(|&c| result[c]).collect();
             result[node] = combine_pending(&mut pending, op, &kids);
         }
-        Ok(Self::assemble(model, leaves, pending, result[root], model_depth))
+        let solid = Self::assemble(model, leaves, pending, result[root], model_depth);
+        solid.check_scale(model)?;
+        Ok(solid)
+    }
+
+    /// Rejects models the f64 kernel cannot answer for: coordinates beyond
+    /// [`MAX_COORD`], sizes below [`MIN_SIZE`], and primitives thinner than
+    /// the model tolerance (regularization would remove them, so they are
+    /// certainly a mistake).
+    fn check_scale(&self, model: &Model) -> Result<(), Error> {
+        let b = self.bounds();
+        if b.is_empty() {
+            return Ok(());
+        }
+        let fail = |pos: SourcePos, msg: String| Err(Error::at(&model.source, pos, msg));
+        if self.tol.max_coord > MAX_COORD {
+            return fail(
+                SourcePos::default(),
+                format!(
+                    "the model reaches coordinate {:e}, beyond the supported {MAX_COORD:e}",
+                    self.tol.max_coord
+                ),
+            );
+        }
+        let size = (b.max - b.min).max_element() - 2.0 * self.tol.linear;
+        if size < MIN_SIZE {
+            return fail(
+                SourcePos::default(),
+                format!("the model is {size:.3e} across, below the supported {MIN_SIZE:e}"),
+            );
+        }
+        for leaf in &self.leaves {
+            // An upper bound on the primitive's thinnest width in the world.
+            let ext = leaf.prim.local_bounds();
+            let thinnest = (ext.max - ext.min).min_element();
+            let m = leaf.world_from_local.matrix3;
+            let stretch =
+                (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt();
+            if thinnest * stretch <= self.tol.linear {
+                return fail(
+                    leaf.pos,
+                    format!(
+                        "{} `{}` is at most {:.3e} thick, not more than the model tolerance {:.3e}: it would vanish",
+                        leaf.prim.kind_name(),
+                        leaf.label,
+                        thinnest * stretch,
+                        self.tol.linear
+                    ),
+                );
+            }
+        }
+        Ok(())
     }
 
     /// Compacts the pending nodes reachable from `root` into preorder, grows

@@ -39,6 +39,13 @@ pub const COORD_ULPS: f64 = 64.0;
 /// swamp [`REL_MODEL`].
 pub const SINGULAR_REL: f64 = 1e-12;
 
+/// The largest coordinate a model may reach, and the smallest and largest
+/// model size. Reason: the solvers square coordinates and volumes cube
+/// sizes; within these limits neither overflows nor underflows f64.
+pub const MAX_COORD: f64 = 1e100;
+/// See [`MAX_COORD`].
+pub const MIN_SIZE: f64 = 1e-100;
+
 /// Rounding noise of a local ray, in ulps of the magnitudes that were summed
 /// to compute its origin. Reason: mapping a world origin into a leaf's frame
 /// and moving it near the primitive costs a few ulps of those magnitudes; a

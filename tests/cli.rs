@@ -665,3 +665,20 @@ fn bad_command_lines_exit_2() {
     let (_, err) = fails_with(&dir, 2, &["volume", &model, "--rel-tol", "abc"], "");
     says(&err, &["abc"]);
 }
+
+/// Models beyond what f64 can answer for are refused with a message, not a
+/// panic or a run that never ends: coordinates past 1e100, sizes below
+/// 1e-100, and primitives thinner than the model tolerance (regularization
+/// would remove them). A `--rel-tol` below 1e-12 is refused too.
+#[test]
+fn out_of_range_scales_and_tolerances() {
+    let dir = Dir::new("err-scale");
+    let huge = dir.write("huge.ron", "Sphere(r: 1e300)\n");
+    says(&fails(&dir, &["volume", &huge], ""), &["huge.ron", "coordinate", "1e100"]);
+    let tiny = dir.write("tiny.ron", "Sphere(r: 1e-300)\n");
+    says(&fails(&dir, &["check", &tiny], ""), &["tiny.ron", "across", "1e-100"]);
+    let flat = dir.write("flat.scad", "union() {\n  sphere(1);\n  cube([1, 1e-12, 1]);\n}\n");
+    says(&fails(&dir, &["check", &flat], ""), &["flat.scad:3:3:", "box", "thick", "tolerance"]);
+    let ok_model = dir.write("ball.ron", "Sphere(r: 1)\n");
+    says(&fails(&dir, &["volume", &ok_model, "--rel-tol", "1e-15"], ""), &["--rel-tol", "1e-12"]);
+}
