@@ -70,13 +70,13 @@ pub enum Command {
     /// Rays per second of ray classification on the reference workloads.
     Bench {
         /// Image width for the primary rays.
-        #[arg(long, default_value_t = 640)]
+        #[arg(long, default_value_t = 640, value_parser = clap::value_parser!(u32).range(1..=16384))]
         width: u32,
         /// Image height.
-        #[arg(long, default_value_t = 480)]
+        #[arg(long, default_value_t = 480, value_parser = clap::value_parser!(u32).range(1..=16384))]
         height: u32,
         /// Runs per workload (the best is kept).
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=1000))]
         runs: u32,
         /// The CAD-like reference model (default: the built-in copy of bench1.scad).
         #[arg(long)]

@@ -28,10 +28,12 @@ impl Ray {
     /// `dir` is zero or either vector is not finite.
     #[must_use]
     pub fn try_new(origin: DVec3, dir: DVec3) -> Option<Self> {
-        if !origin.is_finite() {
+        let scale = dir.abs().max_element();
+        if !origin.is_finite() || !scale.is_finite() || scale == 0.0 {
             return None;
         }
-        let dir = dir.try_normalize()?;
+        // Scaled first, so that huge or subnormal directions normalize too.
+        let dir = (dir / scale).try_normalize()?;
         // Map -0.0 to +0.0 so that 1/d is +inf for both and the slab test's
         // parallel branch is taken.
         let dir = dir + DVec3::ZERO;
@@ -43,5 +45,21 @@ impl Ray {
     #[inline]
     pub fn at(&self, t: f64) -> DVec3 {
         self.origin + self.dir * t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn huge_and_subnormal_directions_normalize() {
+        let r = Ray::try_new(DVec3::ZERO, DVec3::new(1e300, 1e300, 0.0)).unwrap();
+        assert!((r.dir - DVec3::new(1.0, 1.0, 0.0) / 2f64.sqrt()).length() < 1e-15);
+        let r = Ray::try_new(DVec3::ZERO, DVec3::new(0.0, -1e-320, 0.0)).unwrap();
+        assert_eq!(r.dir, DVec3::NEG_Y);
+        assert!(Ray::try_new(DVec3::ZERO, DVec3::ZERO).is_none());
+        assert!(Ray::try_new(DVec3::ZERO, DVec3::new(f64::INFINITY, 0.0, 0.0)).is_none());
+        assert!(Ray::try_new(DVec3::new(f64::NAN, 0.0, 0.0), DVec3::X).is_none());
     }
 }
