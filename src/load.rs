@@ -14,7 +14,9 @@ use crate::model::Model;
 use crate::scene::{ron::parse_ron, scad::parse_scad};
 
 /// The parser thread's stack: enough for [`crate::scene::ron::MAX_DEPTH`]
-/// levels at a few KiB each (it is reserved, not committed, until used).
+/// levels at about 15 KiB each, as measured for the serde-derived reader in
+/// a release build (1.5 GB at 100 000 levels). It is reserved, not
+/// committed, until used.
 const PARSER_STACK: usize = 4 << 30;
 
 /// The model formats, by file extension.

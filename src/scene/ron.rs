@@ -31,9 +31,13 @@ use crate::error::{Error, GeomError, SourcePos};
 use crate::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
 use crate::transform;
 
-/// How deep a RON model may nest. Deeper files are refused with an error
-/// rather than risking the parser's stack (see [`crate::load`]).
-pub const MAX_DEPTH: usize = 200_000;
+/// How deep a RON model may nest, in nodes. Deeper files are refused with
+/// an error rather than risking the parser's stack (see [`crate::load`]).
+pub const MAX_DEPTH: usize = 100_000;
+
+/// The parser counts several recursion steps per node (the variant, the
+/// struct, the `children` list, the element): its limit is this many per node.
+const STEPS_PER_NODE: usize = 6;
 
 /// A vector written as `(x, y, z)`, `[x, y, z]`, or (where allowed) one number.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -358,7 +362,7 @@ enum RawNode {
 /// with the line and column where the parser found them.
 pub fn parse_ron(file: &str, text: &str) -> Result<Model, Error> {
     let opts = ron::Options::default()
-        .with_recursion_limit(MAX_DEPTH)
+        .with_recursion_limit(STEPS_PER_NODE * MAX_DEPTH)
         .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
         .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     let raw: RawNode = opts.from_str(text).map_err(|e| {
