@@ -274,7 +274,7 @@ impl Solid {
     }
 
     /// Rejects models the f64 kernel cannot answer for: coordinates beyond
-    /// [`MAX_COORD`], sizes below [`MIN_SIZE`], and primitives thinner than
+    /// [`MAX_COORD`], primitives smaller than [`MIN_SIZE`] or thinner than
     /// the model tolerance (regularization would remove them, so they are
     /// certainly a mistake).
     fn check_scale(&self, model: &Model) -> Result<(), Error> {
@@ -292,14 +292,18 @@ impl Solid {
                 ),
             );
         }
-        let size = (b.max - b.min).max_element() - 2.0 * self.tol.linear;
-        if size < MIN_SIZE {
-            return fail(
-                SourcePos::default(),
-                format!("the model is {size:.3e} across, below the supported {MIN_SIZE:e}"),
-            );
-        }
         for leaf in &self.leaves {
+            let size = (leaf.bounds.max - leaf.bounds.min).max_element() - 2.0 * self.tol.linear;
+            if size < MIN_SIZE {
+                return fail(
+                    leaf.pos,
+                    format!(
+                        "{} `{}` is {size:.3e} across, below the supported {MIN_SIZE:e}",
+                        leaf.prim.kind_name(),
+                        leaf.label
+                    ),
+                );
+            }
             // An upper bound on the primitive's thinnest width in the world.
             let ext = leaf.prim.local_bounds();
             let thinnest = (ext.max - ext.min).min_element();
@@ -332,7 +336,9 @@ impl Solid {
         model_depth: usize,
     ) -> Self {
         let bounds = root.map_or(Aabb::EMPTY, |r| pending[r as usize].bounds);
-        let tol = Tolerance::for_bounds(&bounds);
+        // The tolerance scales with the model as written, all its primitives:
+        // an intersection may leave a far smaller (even flat) result.
+        let tol = Tolerance::for_bounds(&leaves.iter().fold(Aabb::EMPTY, |b, l| b.union(&l.bounds)));
         for leaf in &mut leaves {
             leaf.bounds = leaf.bounds.inflate(tol.linear);
         }

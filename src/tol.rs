@@ -7,7 +7,8 @@
 //! * [`Tolerance::linear`] is the model tolerance, a length. Span ends closer
 //!   than it are fused, spans shorter than it are dropped, and a point within
 //!   it of the boundary classifies as `on`. It is the larger of
-//!   [`REL_MODEL`] times the model's size (the diagonal of its bounding box)
+//!   [`REL_MODEL`] times the model's size (the diagonal of the box around all
+//!   its primitives)
 //!   and [`COORD_ULPS`] units in the last place of the model's largest
 //!   coordinate, so that a model far from the origin keeps a tolerance above
 //!   the rounding noise of its own coordinates.
