@@ -75,9 +75,7 @@ impl Leaf {
     /// (the local bound shrunk by the largest stretch of the local frame).
     #[must_use]
     pub fn surface_distance_bound(&self, p: DVec3) -> f64 {
-        let m = self.local_from_world.matrix3;
-        let stretch =
-            (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt();
+        let stretch = max_stretch(&self.local_from_world.matrix3);
         self.prim.surface_distance_bound(self.local_from_world.transform_point3(p)) / stretch
     }
 
@@ -307,9 +305,7 @@ impl Solid {
             // An upper bound on the primitive's thinnest width in the world.
             let ext = leaf.prim.local_bounds();
             let thinnest = (ext.max - ext.min).min_element();
-            let m = leaf.world_from_local.matrix3;
-            let stretch =
-                (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt();
+            let stretch = max_stretch(&leaf.world_from_local.matrix3);
             if thinnest * stretch <= self.tol.linear {
                 return fail(
                     leaf.pos,
@@ -589,6 +585,12 @@ impl Solid {
         let n = self.leaves[hit.leaf as usize].normal(ray.at(hit.t), hit.part);
         if hit.flip { -n } else { n }
     }
+}
+
+/// An upper bound on how much `m` stretches any vector: its Frobenius norm,
+/// which is at least its largest singular value.
+fn max_stretch(m: &DMat3) -> f64 {
+    (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt()
 }
 
 /// Appends `c` to `list`, or, when it is a boolean of kind `flat`, moves its

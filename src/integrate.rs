@@ -211,7 +211,7 @@ where
     };
     add_bands(&mut total, &bands, bound);
     let mut pieces_seen = 0usize;
-    // The structure: (position, signature) of every piece and band.
+    // The structure: (start, end, signature) of every finished piece.
     let mut done: Vec<(f64, f64, u64)> = Vec::new();
     while !queue.is_empty() {
         pieces_seen += queue.len();
