@@ -10,9 +10,12 @@ use serde_json::{Value, json};
 use crate::bench::{self, BenchCamera};
 use crate::csg::Solid;
 use crate::error::{Error, Result, SourcePos};
-use crate::load::{Format, load_solid, parse_model};
+use crate::load::{Format, load_scene, load_solid, parse_model, parse_scene};
 use crate::query::Segment;
 use crate::ray::Ray;
+use crate::render::job::{self, Job, MAX_SPP};
+use crate::render::trace::Shading;
+use crate::scene::ron::MAX_IMAGE_SIDE;
 
 /// Exact CSG queries: classify points, trace rays, measure volume.
 #[derive(Debug, Parser)]
@@ -67,6 +70,55 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Render a scene (or a bare model, with default camera, light and ground).
+    Render {
+        /// A .ron scene, or a .ron, .scad or .csg model.
+        scene: PathBuf,
+        /// The PNG to write (default: the scene's name with .png, here).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Image width (default: the scene camera's).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
+        width: Option<u32>,
+        /// Image height (default: the scene camera's).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
+        height: Option<u32>,
+        /// Stratified samples per pixel.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_SPP)))]
+        spp: u32,
+        /// Worker threads (default: every core).
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
+        threads: Option<u16>,
+        /// Also write a 16-bit depth image of first-hit distances.
+        #[arg(long)]
+        depth: Option<PathBuf>,
+        /// Also write an image of first-hit normals.
+        #[arg(long)]
+        normals: Option<PathBuf>,
+        /// Print rays by kind, seconds by stage and the effects enabled.
+        #[arg(long)]
+        stats: bool,
+        /// With --stats: print one JSON object instead.
+        #[arg(long, requires = "stats")]
+        json: bool,
+    },
+    /// A quick look at a model: one sample per pixel, headlight shading, no secondary rays.
+    Preview {
+        /// A .ron, .scad or .csg model or scene.
+        model: PathBuf,
+        /// The PNG to write (default: the model's name with .png, here).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Image width.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
+        width: Option<u32>,
+        /// Image height.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
+        height: Option<u32>,
+        /// Render again whenever the file changes (until interrupted).
+        #[arg(long)]
+        watch: bool,
+    },
     /// Rays per second of ray classification on the reference workloads.
     Bench {
         /// Image width for the primary rays.
@@ -88,10 +140,20 @@ pub enum Command {
 /// themselves dominates, and refinement would not converge.
 pub const MIN_REL_TOL: f64 = 1e-12;
 
-/// The built-in example: the reference CAD-like model.
+/// The reference CAD-like model, built into `bench`.
 pub const EXAMPLE_NAME: &str = "csg-scenes/bench1.scad";
 /// Its text.
 pub const EXAMPLE: &str = include_str!("../csg-scenes/bench1.scad");
+
+/// The built-in demo scene, rendered when no command is given.
+pub const DEMO_NAME: &str = "csg-scenes/demo.ron";
+/// Its text.
+pub const DEMO: &str = include_str!("../csg-scenes/demo.ron");
+/// Where the demo render is written.
+pub const DEMO_OUTPUT: &str = "raycsg-demo.png";
+
+/// How often `preview --watch` looks at the file.
+const WATCH_POLL: std::time::Duration = std::time::Duration::from_millis(200);
 
 /// Runs a parsed command line, writing results to `out`.
 ///
@@ -147,6 +209,40 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 )
             };
             writeln!(out, "{line}").map_err(stdout_err)
+        }
+        Some(Command::Render { scene, output, width, height, spp, threads, depth, normals, stats, json }) => {
+            let job = Job {
+                output: output.unwrap_or_else(|| job::default_output(&scene)),
+                width,
+                height,
+                spp,
+                threads: threads.map(usize::from),
+                depth,
+                normals,
+                shading: Shading::Whitted,
+                progress: true,
+            };
+            let report = job::run(&job, || load_scene(&scene))?;
+            let text = match (stats, json) {
+                (true, true) => report.to_json().to_string() + "\n",
+                (true, false) => format!("wrote {}\n{}", report.output.display(), report.to_text()),
+                (false, _) => format!("wrote {}\n", report.output.display()),
+            };
+            out.write_all(text.as_bytes()).map_err(stdout_err)
+        }
+        Some(Command::Preview { model, output, width, height, watch }) => {
+            let job = Job {
+                output: output.unwrap_or_else(|| job::default_output(&model)),
+                width,
+                height,
+                spp: 1,
+                threads: None,
+                depth: None,
+                normals: None,
+                shading: Shading::Headlight,
+                progress: false,
+            };
+            preview(&job, &model, watch, out)
         }
         Some(Command::Bench { width, height, runs, model }) => {
             run_bench(width, height, runs, model.as_deref(), out)
@@ -338,21 +434,58 @@ fn print_ray(solid: &Solid, ray: &Ray, json_out: bool, out: &mut dyn Write) -> R
 }
 
 fn demo(out: &mut dyn Write) -> Result<()> {
-    let model = parse_model(EXAMPLE_NAME, EXAMPLE, Format::Scad)?;
-    let solid = Solid::build(&model)?;
-    let w = |out: &mut dyn Write, s: &str| out.write_all(s.as_bytes()).map_err(stdout_err);
-    w(out, &format!("raycsg example: the built-in {EXAMPLE_NAME}\n\n$ raycsg check {EXAMPLE_NAME}\n"))?;
-    w(out, &format!("{}\n\n", summary(&solid)))?;
-    w(out, &format!("$ raycsg ray {EXAMPLE_NAME} --origin 0,-10,1 --dir 0,1,0\n"))?;
-    print_ray(&solid, &Ray::new(DVec3::new(0.0, -10.0, 1.0), DVec3::Y), false, out)?;
-    let v = solid.volume(1e-4);
-    w(
-        out,
-        &format!(
-            "\n$ raycsg volume {EXAMPLE_NAME}\nvolume {} ± {:.3e}, {} rays, {:.3} s\n",
-            v.volume, v.error_bound, v.rays, v.seconds
-        ),
-    )
+    let job = Job {
+        output: PathBuf::from(DEMO_OUTPUT),
+        width: None,
+        height: None,
+        spp: 4,
+        threads: None,
+        depth: None,
+        normals: None,
+        shading: Shading::Whitted,
+        progress: true,
+    };
+    let report = job::run(&job, || parse_scene(DEMO_NAME, DEMO, Format::Ron))?;
+    let text = format!(
+        "raycsg: rendered the built-in demo scene {DEMO_NAME} ({}x{}, {} samples per pixel) in {:.2} s\n\
+         wrote {}\n\
+         (render your own: raycsg render SCENE.ron|MODEL.scad -o out.png; see raycsg --help)\n",
+        report.width,
+        report.height,
+        report.spp,
+        report.seconds(),
+        std::path::absolute(&report.output).unwrap_or(report.output).display(),
+    );
+    out.write_all(text.as_bytes()).map_err(stdout_err)
+}
+
+/// Renders a preview, and with `watch` again after every change of the file.
+fn preview(job: &Job, model: &Path, watch: bool, out: &mut dyn Write) -> Result<()> {
+    let stamp = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let once = |out: &mut dyn Write| -> Result<()> {
+        let r = job::run(job, || load_scene(model))?;
+        writeln!(out, "wrote {} ({}x{}, {:.3} s)", r.output.display(), r.width, r.height, r.seconds())
+            .and_then(|()| out.flush())
+            .map_err(stdout_err)
+    };
+    if !watch {
+        return once(out);
+    }
+    let mut seen = stamp(model);
+    loop {
+        // While watching, a bad edit is reported and the watch goes on.
+        if let Err(e) = once(out) {
+            eprintln!("error: {e}");
+        }
+        loop {
+            std::thread::sleep(WATCH_POLL);
+            let now = stamp(model);
+            if now != seen {
+                seen = now;
+                break;
+            }
+        }
+    }
 }
 
 fn run_bench(width: u32, height: u32, runs: u32, model: Option<&Path>, out: &mut dyn Write) -> Result<()> {

@@ -42,6 +42,12 @@ pub struct Leaf {
     pub pos: SourcePos,
     /// Its own colour or the nearest ancestor's.
     pub color: Option<Rgba>,
+    /// Its own material or the nearest ancestor's.
+    pub material: Option<MaterialRef>,
+    /// For a leaf inside a cutter of a difference: the material of the
+    /// innermost such difference's first operand (its own, or the one it
+    /// inherits), which cut faces may show instead of the cutter's.
+    pub host_material: Option<MaterialRef>,
     /// The centre of the local bounds: rays are moved near it before solving.
     center: DVec3,
     /// The diagonal of the local bounds.
@@ -92,6 +98,17 @@ impl Leaf {
         let local = self.local_from_world.transform_point3(p);
         (self.world_normal_from_local * self.prim.local_normal(local, part)).normalize_or_zero()
     }
+}
+
+/// A material bound to a node: its index in the scene's table, and the
+/// frame of the node that set it (textures are mapped in that frame, so
+/// they move with the node).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialRef {
+    /// Index into the scene's material table.
+    pub id: u32,
+    /// Maps world points into the frame of the node that set the material.
+    pub frame_from_world: DAffine3,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -195,6 +212,8 @@ impl Solid {
             world_from_parent: DAffine3,
             named: Option<usize>,
             color: Option<Rgba>,
+            material: Option<MaterialRef>,
+            host: Option<MaterialRef>,
             depth: usize,
         }
         let mut order: Vec<usize> = Vec::with_capacity(model.nodes.len());
@@ -203,14 +222,22 @@ impl Solid {
             world_from_parent: DAffine3::IDENTITY,
             named: None,
             color: None,
+            material: None,
+            host: None,
             depth: 1,
         }];
-        while let Some(Down { node, world_from_parent, named, color, depth }) = stack.pop() {
+        while let Some(Down { node, world_from_parent, named, color, material, host, depth }) = stack.pop() {
             let m = &model.nodes[node];
             model_depth = model_depth.max(depth);
             order.push(node);
             let world_from_local = world_from_parent * m.parent_from_local;
             let color = m.color.or(color);
+            let material = match m.material {
+                // A node whose own transform is singular has only singular
+                // leaves below it, which are refused; the frame is unused.
+                Some(id) => Some(MaterialRef { id, frame_from_world: world_from_local.inverse() }),
+                None => material,
+            };
             match m.kind {
                 NodeKind::Primitive(prim) => {
                     check_invertible(&world_from_local).map_err(|e| Error::at(&model.source, m.pos, e.0))?;
@@ -233,6 +260,8 @@ impl Solid {
                         label,
                         pos: m.pos,
                         color,
+                        material,
+                        host_material: host,
                         center: prim.local_bounds().center(),
                         size: prim.local_bounds().diagonal(),
                     });
@@ -245,13 +274,28 @@ impl Solid {
                 }
                 NodeKind::Bool(_) => {
                     let named = if m.name.is_some() { Some(node) } else { named };
+                    // Cutters of a difference remember what its first operand shows.
+                    let first_material = |c: usize| match model.nodes[c].material {
+                        Some(id) => Some(MaterialRef {
+                            id,
+                            frame_from_world: (world_from_local * model.nodes[c].parent_from_local).inverse(),
+                        }),
+                        None => material,
+                    };
+                    let cut_host = match (op_of(m), m.children.first()) {
+                        (Some(BoolOp::Difference), Some(&c)) => first_material(c).or(host),
+                        _ => host,
+                    };
                     // Push in reverse so that children pop in file order.
-                    for &c in m.children.iter().rev() {
+                    for (k, &c) in m.children.iter().enumerate().rev() {
+                        let is_cutter = op_of(m) == Some(BoolOp::Difference) && k > 0;
                         stack.push(Down {
                             node: c,
                             world_from_parent: world_from_local,
                             named,
                             color,
+                            material,
+                            host: if is_cutter { cut_host } else { host },
                             depth: depth + 1,
                         });
                     }
@@ -584,6 +628,14 @@ impl Solid {
     pub fn normal(&self, ray: &Ray, hit: &Hit) -> DVec3 {
         let n = self.leaves[hit.leaf as usize].normal(ray.at(hit.t), hit.part);
         if hit.flip { -n } else { n }
+    }
+}
+
+/// The boolean operator of a model node, if it is one.
+fn op_of(m: &crate::model::ModelNode) -> Option<BoolOp> {
+    match m.kind {
+        NodeKind::Bool(op) => Some(op),
+        NodeKind::Primitive(_) => None,
     }
 }
 

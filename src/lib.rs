@@ -52,6 +52,7 @@ pub mod load;
 pub mod model;
 pub mod query;
 pub mod ray;
+pub mod render;
 pub mod scene;
 pub mod shape;
 pub mod span;

@@ -11,7 +11,8 @@ use std::path::Path;
 use crate::csg::Solid;
 use crate::error::{Error, Result};
 use crate::model::Model;
-use crate::scene::{ron::parse_ron, scad::parse_scad};
+use crate::render::scene::SceneDesc;
+use crate::scene::{ron::parse_ron_scene, scad::parse_scad};
 
 /// The parser thread's stack: enough for [`crate::scene::ron::MAX_DEPTH`]
 /// levels at about 15 KiB each, as measured for the serde-derived reader in
@@ -50,11 +51,21 @@ impl Format {
 /// # Errors
 /// Any parse or validation error, with its position.
 pub fn parse_model(name: &str, text: &str, format: Format) -> Result<Model> {
+    parse_scene(name, text, format).map(|d| d.union_model())
+}
+
+/// Parses a scene of a given format: a RON scene, or a bare solid (RON or
+/// OpenSCAD) with every default. `name` is used in messages, and relative
+/// texture paths are read from its folder.
+///
+/// # Errors
+/// Any parse or validation error, with its position.
+pub fn parse_scene(name: &str, text: &str, format: Format) -> Result<SceneDesc> {
     let name = name.to_owned();
     let text = text.to_owned();
     let worker = std::thread::Builder::new().stack_size(PARSER_STACK).spawn(move || match format {
-        Format::Ron => parse_ron(&name, &text),
-        Format::Scad => parse_scad(&name, &text),
+        Format::Ron => parse_ron_scene(&name, &text),
+        Format::Scad => parse_scad(&name, &text).map(SceneDesc::from_model),
     });
     match worker {
         Ok(handle) => handle.join().unwrap_or_else(|_| Err(Error::Usage("the model parser failed".into()))),
@@ -70,6 +81,16 @@ pub fn load_model(path: &Path) -> Result<Model> {
     let format = Format::of(path)?;
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_owned(), source })?;
     parse_model(&path.display().to_string(), &text, format)
+}
+
+/// Reads and parses a scene file (see [`parse_scene`]).
+///
+/// # Errors
+/// If the file cannot be read, has an unknown extension, or does not parse.
+pub fn load_scene(path: &Path) -> Result<SceneDesc> {
+    let format = Format::of(path)?;
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_owned(), source })?;
+    parse_scene(&path.display().to_string(), &text, format)
 }
 
 /// Reads, parses and compiles a model file.

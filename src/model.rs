@@ -159,6 +159,9 @@ pub struct ModelNode {
     pub name: Option<String>,
     /// An optional colour (OpenSCAD's `color()`), kept for rendering.
     pub color: Option<Rgba>,
+    /// An optional material, as an index into the scene's material table
+    /// (the kernel only passes it down to the leaves).
+    pub material: Option<u32>,
     /// Where the node was written.
     pub pos: SourcePos,
     /// The children, as indices into [`Model::nodes`].
@@ -174,6 +177,7 @@ impl ModelNode {
             parent_from_local: DAffine3::IDENTITY,
             name: None,
             color: None,
+            material: None,
             pos,
             children: Vec::new(),
         }

@@ -86,3 +86,11 @@ impl Tolerance {
         self.linear.max(COORD_ULPS * f64::EPSILON * far)
     }
 }
+
+/// Secondary rays (shadow, reflection, refraction) start this many scene
+/// tolerances off their hit point, along the normal on the side they leave
+/// by. Reason: the kernel fuses surfaces within one tolerance and computes
+/// hit points to within far less (solver noise is ≈10⁷ times smaller), so a
+/// few tolerances clear the surface the ray leaves, under any rotation or
+/// scale, while staying 10⁸ times below the model's size.
+pub const SECONDARY_OFFSET_TOLS: f64 = 4.0;

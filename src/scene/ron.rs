@@ -23,12 +23,17 @@
 //! written `(x, y, z)` or `[x, y, z]`; `scale` and `Box.size` also take one
 //! number for all three axes. Unknown fields are errors.
 
-use glam::{DAffine3, DVec3};
+use std::collections::BTreeMap;
+
+use glam::{DAffine3, DVec2, DVec3};
 use serde::Deserialize;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 
 use crate::error::{Error, GeomError, SourcePos};
 use crate::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
+use crate::render::camera::{CameraSpec, DEFAULT_FOV, DEFAULT_SIZE, Fov};
+use crate::render::scene::{CutFaces, Light, LightKind, MAX_TRACE_DEPTH, Material, SceneDesc};
+use crate::render::texture::{ImageTexture, Mapping, Texture};
 use crate::transform;
 
 /// How deep a RON model may nest, in nodes. Deeper files are refused with
@@ -198,6 +203,7 @@ macro_rules! node_struct {
         struct $name {
             $($(#[$fm])* $field: $ty,)*
             #[serde(default)] name: Option<String>,
+            #[serde(default)] material: Option<MaterialName>,
             #[serde(default)] matrix: Option<Placed<MatrixField>>,
             #[serde(default)] scale: Option<Placed<ScaleField>>,
             #[serde(default)] mirror: Option<Placed<MirrorField>>,
@@ -285,6 +291,7 @@ struct Leaf {
     prim: Primitive,
     parent_from_local: DAffine3,
     name: Option<String>,
+    material: Option<u32>,
 }
 
 macro_rules! checked_leaf {
@@ -296,7 +303,12 @@ macro_rules! checked_leaf {
                 let mut def = $def::deserialize(d)?;
                 let prim: Result<Primitive, GeomError> = $build(&def);
                 let prim = prim.map_err(|e| de::Error::custom(e.0))?;
-                Ok($ty(Leaf { prim, parent_from_local: def.placement(), name: def.name.take() }))
+                Ok($ty(Leaf {
+                    prim,
+                    parent_from_local: def.placement(),
+                    name: def.name.take(),
+                    material: def.material.map(|m| m.0),
+                }))
             }
         }
     };
@@ -355,57 +367,94 @@ enum RawNode {
     Difference(Bool),
 }
 
-/// Parses a RON model. `file` names the source in messages.
+/// Parses a RON file, a whole scene or a bare solid. `file` names the
+/// source in messages; relative texture paths are read from its folder.
 ///
 /// # Errors
-/// Syntax errors, unknown fields and variants, and out-of-range values, each
-/// with the line and column where the parser found them.
-pub fn parse_ron(file: &str, text: &str) -> Result<Model, Error> {
+/// Syntax errors, unknown fields, variants and names, out-of-range values
+/// and unreadable textures, each with the line and column where the parser
+/// found them.
+pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
     let opts = ron::Options::default()
         .with_recursion_limit(STEPS_PER_NODE * MAX_DEPTH)
         .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
         .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-    let raw: RawNode = opts.from_str(text).map_err(|e| {
+    let located = |e: ron::error::SpannedError| {
         let pos = SourcePos::new(e.span.start.line as u32, e.span.start.col as u32);
         let msg = match &e.code {
             ron::Error::ExceededRecursionLimit => format!("the model nests deeper than {MAX_DEPTH} levels"),
             code => code.to_string(),
         };
         Error::at(file, pos, msg)
-    })?;
+    };
+    // First pass: the names of the scene's materials and textures, so that
+    // references can be checked (with their position) in any order.
+    let names = match opts.from_str::<NamesFile>(text) {
+        Ok(NamesFile::Scene(n)) => n,
+        Err(e) if matches!(e.code, ron::Error::NoSuchEnumVariant { .. }) => Names::default(),
+        Err(e) => return Err(located(e)),
+    };
+    let base_dir = std::path::Path::new(file).parent().map(std::path::Path::to_path_buf).unwrap_or_default();
+    CONTEXT.with_borrow_mut(|c| {
+        *c = Context {
+            materials: names.materials.into_keys().collect(),
+            textures: names.textures.into_keys().collect(),
+            base_dir,
+        };
+    });
+    let parsed = opts.from_str::<FileDef>(text);
+    CONTEXT.with_borrow_mut(|c| *c = Context::default());
+    let raw = parsed.map_err(located)?;
+    match raw {
+        FileDef::Scene(s) => Ok(s.into_desc(file)),
+        FileDef::Sphere(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Sphere(x)))),
+        FileDef::Box(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Box(x)))),
+        FileDef::Cylinder(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Cylinder(x)))),
+        FileDef::Cone(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Cone(x)))),
+        FileDef::Union(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Union(x)))),
+        FileDef::Intersection(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Intersection(x)))),
+        FileDef::Difference(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Difference(x)))),
+    }
+}
+
+/// Parses a RON model: a bare solid, or the union of a scene's objects.
+///
+/// # Errors
+/// As [`parse_ron_scene`].
+pub fn parse_ron(file: &str, text: &str) -> Result<Model, Error> {
+    parse_ron_scene(file, text).map(|d| d.union_model())
+}
+
+/// Converts a parsed tree into a model, without recursion.
+fn convert(file: &str, raw: RawNode) -> Model {
     let mut model = Model::new(file);
     // Convert without recursion: (node, parent index).
     let mut stack: Vec<(RawNode, Option<usize>)> = vec![(raw, None)];
     while let Some((mut node, parent)) = stack.pop() {
-        let (kind, parent_from_local, name, children) = match &mut node {
+        let op = match node {
+            RawNode::Intersection(_) => BoolOp::Intersection,
+            RawNode::Difference(_) => BoolOp::Difference,
+            _ => BoolOp::Union,
+        };
+        let (kind, parent_from_local, name, material, children) = match &mut node {
             RawNode::Sphere(Sphere(l))
             | RawNode::Box(Cuboid(l))
             | RawNode::Cylinder(Cylinder(l))
             | RawNode::Cone(Cone(l)) => {
-                (NodeKind::Primitive(l.prim), l.parent_from_local, l.name.take(), Vec::new())
+                (NodeKind::Primitive(l.prim), l.parent_from_local, l.name.take(), l.material, Vec::new())
             }
-            RawNode::Union(b) => (
-                NodeKind::Bool(BoolOp::Union),
+            RawNode::Union(b) | RawNode::Intersection(b) | RawNode::Difference(b) => (
+                NodeKind::Bool(op),
                 b.parent_from_local,
                 b.def.name.take(),
-                std::mem::take(&mut b.def.children),
-            ),
-            RawNode::Intersection(b) => (
-                NodeKind::Bool(BoolOp::Intersection),
-                b.parent_from_local,
-                b.def.name.take(),
-                std::mem::take(&mut b.def.children),
-            ),
-            RawNode::Difference(b) => (
-                NodeKind::Bool(BoolOp::Difference),
-                b.parent_from_local,
-                b.def.name.take(),
+                b.def.material.map(|m| m.0),
                 std::mem::take(&mut b.def.children),
             ),
         };
         let mut n = ModelNode::new(kind, SourcePos::default());
         n.parent_from_local = parent_from_local;
         n.name = name;
+        n.material = material;
         let id = model.push(n);
         match parent {
             Some(p) => model.add_child(p, id),
@@ -416,5 +465,411 @@ pub fn parse_ron(file: &str, text: &str) -> Result<Model, Error> {
             stack.push((c, Some(id)));
         }
     }
-    Ok(model)
+    model
+}
+
+// ---------------------------------------------------------------------------
+// Scenes: camera, lights, materials, textures and objects.
+
+/// What the second pass needs to check references: the names defined by
+/// the scene (sorted, so a name's index is its id) and where files are.
+#[derive(Debug, Default)]
+struct Context {
+    materials: Vec<String>,
+    textures: Vec<String>,
+    base_dir: std::path::PathBuf,
+}
+
+thread_local! {
+    static CONTEXT: std::cell::RefCell<Context> = std::cell::RefCell::default();
+}
+
+/// The first pass reads only the names.
+#[derive(Debug, Deserialize)]
+enum NamesFile {
+    Scene(Names),
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct Names {
+    #[serde(default)]
+    materials: BTreeMap<String, de::IgnoredAny>,
+    #[serde(default)]
+    textures: BTreeMap<String, de::IgnoredAny>,
+}
+
+/// A reference to a named entry, resolved to its index while parsing.
+fn resolve<E: de::Error>(name: &str, what: &str, names: &[String]) -> Result<u32, E> {
+    match names.binary_search_by(|n| n.as_str().cmp(name)) {
+        Ok(i) => Ok(i as u32),
+        Err(_) if names.is_empty() => {
+            Err(E::custom(format!("unknown {what} `{name}`: the scene defines no {what}s")))
+        }
+        Err(_) => Err(E::custom(format!(
+            "unknown {what} `{name}`: expected one of {}",
+            names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+        ))),
+    }
+}
+
+/// `material: "name"` on a node.
+#[derive(Clone, Copy, Debug)]
+struct MaterialName(u32);
+
+impl<'de> Deserialize<'de> for MaterialName {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        CONTEXT.with_borrow(|c| resolve(&name, "material", &c.materials)).map(Self)
+    }
+}
+
+/// `texture: "name"` in a material.
+#[derive(Clone, Copy, Debug)]
+struct TextureName(u32);
+
+impl<'de> Deserialize<'de> for TextureName {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        CONTEXT.with_borrow(|c| resolve(&name, "texture", &c.textures)).map(Self)
+    }
+}
+
+/// A number in `[lo, hi]`, checked as it is parsed (`HI_OPEN`: below `hi`).
+#[derive(Clone, Copy, Debug)]
+struct Ranged<const LO: i64, const HI: i64, const HI_OPEN: bool>(f64);
+
+impl<'de, const LO: i64, const HI: i64, const HI_OPEN: bool> Deserialize<'de> for Ranged<LO, HI, HI_OPEN> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let x = f64::deserialize(d)?;
+        let (lo, hi) = (LO as f64, HI as f64);
+        let ok = x >= lo && if HI_OPEN { x < hi } else { x <= hi };
+        if ok {
+            Ok(Self(x))
+        } else {
+            let close = if HI_OPEN { ")" } else { "]" };
+            Err(de::Error::custom(format!("expected a number in [{lo}, {hi}{close}, found {x}")))
+        }
+    }
+}
+
+/// A share: a number in `[0, 1]`.
+type Unit = Ranged<0, 1, false>;
+/// A light's intensity.
+type Intensity = Ranged<0, 1_000_000, false>;
+
+/// A colour `(r, g, b)`, each in `[0, 1]` (linear).
+#[derive(Clone, Copy, Debug)]
+struct Color(DVec3);
+
+impl<'de> Deserialize<'de> for Color {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = V3::deserialize(d)?.vector("a colour").map_err(|e| de::Error::custom(e.0))?;
+        if v.cmpge(DVec3::ZERO).all() && v.cmple(DVec3::ONE).all() {
+            Ok(Self(v))
+        } else {
+            Err(de::Error::custom(format!("expected a colour (r, g, b) with each in [0, 1], found {v}")))
+        }
+    }
+}
+
+/// A pair `(u, v)` of finite numbers.
+#[derive(Clone, Copy, Debug)]
+struct Pair(DVec2);
+
+impl<'de> Deserialize<'de> for Pair {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let Seq([u, v]) = Seq::<f64, 2>::deserialize(d)?;
+        if u.is_finite() && v.is_finite() {
+            Ok(Self(DVec2::new(u, v)))
+        } else {
+            Err(de::Error::custom(format!("expected finite numbers, found ({u}, {v})")))
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Material")]
+struct MaterialDef {
+    #[serde(default)]
+    color: Option<Color>,
+    #[serde(default)]
+    texture: Option<TextureName>,
+    #[serde(default)]
+    mapping: Option<Mapping>,
+    #[serde(default)]
+    uv_scale: Option<Pair>,
+    #[serde(default)]
+    uv_offset: Option<Pair>,
+    #[serde(default)]
+    ambient: Option<Unit>,
+    #[serde(default)]
+    diffuse: Option<Unit>,
+    #[serde(default)]
+    phong: Option<Unit>,
+    #[serde(default)]
+    phong_size: Option<Len>,
+    #[serde(default)]
+    reflect: Option<Unit>,
+    #[serde(default)]
+    transmit: Option<Unit>,
+    #[serde(default)]
+    ior: Option<Ranged<1, 10, false>>,
+    #[serde(default)]
+    fresnel: bool,
+}
+
+/// A material, checked as it is parsed.
+#[derive(Debug)]
+struct MaterialChecked(Material);
+
+impl<'de> Deserialize<'de> for MaterialChecked {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let m = MaterialDef::deserialize(d)?;
+        if m.color.is_some() && m.texture.is_some() {
+            return Err(de::Error::custom("give a material `color` or a `texture`, not both"));
+        }
+        if m.texture.is_none() && (m.mapping.is_some() || m.uv_scale.is_some() || m.uv_offset.is_some()) {
+            return Err(de::Error::custom("`mapping`, `uv_scale` and `uv_offset` need a `texture`"));
+        }
+        let dflt = Material::default();
+        let mat = Material {
+            color: m.color.map_or(dflt.color, |c| c.0),
+            texture: m.texture.map(|t| t.0),
+            mapping: m.mapping.unwrap_or_default(),
+            uv_scale: m.uv_scale.map_or(dflt.uv_scale, |p| p.0),
+            uv_offset: m.uv_offset.map_or(dflt.uv_offset, |p| p.0),
+            ambient: m.ambient.map_or(dflt.ambient, |x| x.0),
+            diffuse: m.diffuse.map_or(dflt.diffuse, |x| x.0),
+            phong: m.phong.map_or(dflt.phong, |x| x.0),
+            phong_size: m.phong_size.map_or(dflt.phong_size, |x| x.0),
+            reflect: m.reflect.map_or(dflt.reflect, |x| x.0),
+            transmit: m.transmit.map_or(dflt.transmit, |x| x.0),
+            ior: m.ior.map_or(dflt.ior, |x| x.0),
+            fresnel: m.fresnel,
+        };
+        if mat.reflect + mat.transmit > 1.0 {
+            return Err(de::Error::custom(format!(
+                "`reflect` + `transmit` must be at most 1, found {} + {}",
+                mat.reflect, mat.transmit
+            )));
+        }
+        Ok(Self(mat))
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+enum TextureDef {
+    Checker { a: Color, b: Color },
+    Stripes { a: Color, b: Color },
+    Image { file: String },
+}
+
+/// A texture; image files are read (relative to the scene's folder) as
+/// they are parsed, so an unreadable one is reported where it is named.
+#[derive(Debug)]
+struct TextureChecked(Texture);
+
+impl<'de> Deserialize<'de> for TextureChecked {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(Self(match TextureDef::deserialize(d)? {
+            TextureDef::Checker { a, b } => Texture::Checker { a: a.0, b: b.0 },
+            TextureDef::Stripes { a, b } => Texture::Stripes { a: a.0, b: b.0 },
+            TextureDef::Image { file } => {
+                let path = CONTEXT.with_borrow(|c| c.base_dir.join(&file));
+                Texture::Image(ImageTexture::load(&path).map_err(de::Error::custom)?)
+            }
+        }))
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+enum LightDef {
+    Point {
+        position: V3,
+        #[serde(default)]
+        color: Option<Color>,
+        #[serde(default)]
+        intensity: Option<Intensity>,
+        #[serde(default)]
+        shadows: Option<bool>,
+    },
+    Directional {
+        direction: V3,
+        #[serde(default)]
+        color: Option<Color>,
+        #[serde(default)]
+        intensity: Option<Intensity>,
+        #[serde(default)]
+        shadows: Option<bool>,
+    },
+}
+
+#[derive(Debug)]
+struct LightChecked(Light);
+
+impl<'de> Deserialize<'de> for LightChecked {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let err = |e: GeomError| de::Error::custom(e.0);
+        let (kind, color, intensity, shadows) = match LightDef::deserialize(d)? {
+            LightDef::Point { position, color, intensity, shadows } => (
+                LightKind::Point { position: position.vector("position").map_err(err)? },
+                color,
+                intensity,
+                shadows,
+            ),
+            LightDef::Directional { direction, color, intensity, shadows } => {
+                let v = direction.vector("direction").map_err(err)?;
+                let Some(direction) = v.try_normalize() else {
+                    return Err(de::Error::custom(format!(
+                        "a light's direction must not be zero, found {v}"
+                    )));
+                };
+                (LightKind::Directional { direction }, color, intensity, shadows)
+            }
+        };
+        let radiance = color.map_or(DVec3::ONE, |c| c.0) * intensity.map_or(1.0, |i| i.0);
+        Ok(Self(Light { kind, radiance, shadows: shadows.unwrap_or(true) }))
+    }
+}
+
+/// The largest image side a scene or command line may ask for.
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Camera")]
+struct CameraDef {
+    #[serde(default)]
+    eye: Option<V3>,
+    #[serde(default)]
+    look_at: Option<V3>,
+    #[serde(default)]
+    up: Option<V3>,
+    #[serde(default)]
+    fov: Option<Ranged<0, 180, true>>,
+    #[serde(default)]
+    hfov: Option<Ranged<0, 180, true>>,
+    #[serde(default)]
+    width: Option<u32>,
+    #[serde(default)]
+    height: Option<u32>,
+}
+
+#[derive(Debug)]
+struct CameraChecked(CameraSpec);
+
+impl<'de> Deserialize<'de> for CameraChecked {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let c = CameraDef::deserialize(d)?;
+        let err = |e: GeomError| de::Error::custom(e.0);
+        let vec = |v: Option<V3>, what| v.map(|v| v.vector(what)).transpose().map_err(err);
+        let (eye, look_at) = (vec(c.eye, "eye")?, vec(c.look_at, "look_at")?);
+        let up = vec(c.up, "up")?.unwrap_or(DVec3::Z);
+        let fov = match (c.fov, c.hfov) {
+            (Some(_), Some(_)) => {
+                return Err(de::Error::custom("give the vertical `fov` or the horizontal `hfov`, not both"));
+            }
+            (Some(f), None) | (None, Some(f)) if f.0 <= 0.0 => {
+                return Err(de::Error::custom(format!("the field of view must be above 0, found {}", f.0)));
+            }
+            (_, Some(h)) => Fov::Horizontal(h.0),
+            (Some(v), None) => Fov::Vertical(v.0),
+            (None, None) => Fov::Vertical(DEFAULT_FOV),
+        };
+        let side = |s: Option<u32>, dflt: u32, what: &str| match s {
+            None => Ok(dflt),
+            Some(s) if (1..=MAX_IMAGE_SIDE).contains(&s) => Ok(s),
+            Some(s) => {
+                Err(de::Error::custom(format!("the image {what} must be 1 to {MAX_IMAGE_SIDE}, found {s}")))
+            }
+        };
+        let (width, height) =
+            (side(c.width, DEFAULT_SIZE.0, "width")?, side(c.height, DEFAULT_SIZE.1, "height")?);
+        if let (Some(e), Some(l)) = (eye, look_at) {
+            let view = l - e;
+            if view.length() == 0.0 {
+                return Err(de::Error::custom("the camera's `eye` and `look_at` must differ"));
+            }
+            if view.cross(up).length() <= 1e-9 * view.length() * up.length() {
+                return Err(de::Error::custom(
+                    "the camera's `up` must not be parallel to its view direction",
+                ));
+            }
+        }
+        if up.length() == 0.0 {
+            return Err(de::Error::custom("the camera's `up` must not be zero"));
+        }
+        Ok(Self(CameraSpec { eye, look_at, up, fov, width, height }))
+    }
+}
+
+/// The deepest recursion a scene's `max_depth` may ask for.
+#[derive(Clone, Copy, Debug)]
+struct TraceDepth(u32);
+
+impl<'de> Deserialize<'de> for TraceDepth {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let n = u32::deserialize(d)?;
+        if n <= MAX_TRACE_DEPTH {
+            Ok(Self(n))
+        } else {
+            Err(de::Error::custom(format!("`max_depth` must be at most {MAX_TRACE_DEPTH}, found {n}")))
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename = "Scene")]
+struct SceneDef {
+    #[serde(default)]
+    camera: Option<CameraChecked>,
+    #[serde(default)]
+    lights: Option<Vec<LightChecked>>,
+    #[serde(default)]
+    ambient: Option<Color>,
+    #[serde(default)]
+    background: Option<Color>,
+    #[serde(default)]
+    max_depth: Option<TraceDepth>,
+    #[serde(default)]
+    cut_faces: Option<CutFaces>,
+    #[serde(default)]
+    textures: BTreeMap<String, TextureChecked>,
+    #[serde(default)]
+    materials: BTreeMap<String, MaterialChecked>,
+    #[serde(default)]
+    objects: Vec<RawNode>,
+}
+
+impl SceneDef {
+    fn into_desc(self, file: &str) -> SceneDesc {
+        SceneDesc {
+            camera: self.camera.map(|c| c.0),
+            lights: self.lights.map(|l| l.into_iter().map(|l| l.0).collect()),
+            ambient: self.ambient.map(|c| c.0),
+            background: self.background.map(|c| c.0),
+            max_depth: self.max_depth.map(|d| d.0),
+            cut_faces: self.cut_faces.unwrap_or_default(),
+            materials: self.materials.into_values().map(|m| m.0).collect(),
+            textures: self.textures.into_values().map(|t| t.0).collect(),
+            objects: self.objects.into_iter().map(|o| convert(file, o)).collect(),
+            is_scene: true,
+            source: file.to_owned(),
+        }
+    }
+}
+
+/// A file: a scene, or a bare solid.
+#[derive(Debug, Deserialize)]
+#[serde(rename = "File")]
+enum FileDef {
+    Scene(SceneDef),
+    Sphere(Sphere),
+    Box(Cuboid),
+    Cylinder(Cylinder),
+    Cone(Cone),
+    Union(Bool),
+    Intersection(Bool),
+    Difference(Bool),
 }

@@ -1,0 +1,119 @@
+//! The pinhole camera.
+
+use glam::DVec3;
+
+use crate::aabb::Aabb;
+use crate::ray::Ray;
+
+/// The field of view, in degrees.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Fov {
+    /// Across the image's height.
+    Vertical(f64),
+    /// Across its width (as POV-Ray's `angle`).
+    Horizontal(f64),
+}
+
+/// A camera as written: position and aim may be left to the default framing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraSpec {
+    /// The eye; `None` places it to frame the scene.
+    pub eye: Option<DVec3>,
+    /// The point looked at; `None` is the centre of the scene's bounds.
+    pub look_at: Option<DVec3>,
+    /// The up direction.
+    pub up: DVec3,
+    /// The field of view.
+    pub fov: Fov,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+/// The default image size.
+pub const DEFAULT_SIZE: (u32, u32) = (640, 480);
+/// The default vertical field of view, degrees.
+pub const DEFAULT_FOV: f64 = 40.0;
+/// The default camera looks along this direction (down and to the side), z up.
+const DEFAULT_VIEW: DVec3 = DVec3::new(-0.45, 1.0, -0.6);
+/// The default camera keeps the scene's bounding sphere this much inside
+/// the narrower field of view.
+const FRAME_MARGIN: f64 = 1.08;
+
+impl Default for CameraSpec {
+    fn default() -> Self {
+        Self {
+            eye: None,
+            look_at: None,
+            up: DVec3::Z,
+            fov: Fov::Vertical(DEFAULT_FOV),
+            width: DEFAULT_SIZE.0,
+            height: DEFAULT_SIZE.1,
+        }
+    }
+}
+
+impl CameraSpec {
+    /// The camera for a `width × height` image of a scene bounded by `bounds`.
+    #[must_use]
+    pub fn resolve(&self, bounds: &Aabb, width: u32, height: u32) -> Camera {
+        let (fw, fh) = (f64::from(width), f64::from(height));
+        // Half-extents of the image plane at distance 1.
+        let (half_w, half_h) = match self.fov {
+            Fov::Vertical(deg) => {
+                let h = (deg.to_radians() / 2.0).tan();
+                (h * fw / fh, h)
+            }
+            Fov::Horizontal(deg) => {
+                let w = (deg.to_radians() / 2.0).tan();
+                (w, w * fh / fw)
+            }
+        };
+        let (center, radius) =
+            if bounds.is_empty() { (DVec3::ZERO, 1.0) } else { (bounds.center(), bounds.diagonal() / 2.0) };
+        let look_at = self.look_at.unwrap_or(center);
+        let eye = self.eye.unwrap_or_else(|| {
+            let half = half_w.min(half_h).atan();
+            let dist = FRAME_MARGIN * radius / half.sin();
+            look_at - DEFAULT_VIEW.normalize() * dist
+        });
+        let fwd = (look_at - eye).normalize();
+        let right = fwd.cross(self.up).normalize();
+        let up = right.cross(fwd);
+        Camera {
+            eye,
+            corner: fwd - right * half_w + up * half_h,
+            dx: right * (2.0 * half_w / fw),
+            dy: -up * (2.0 * half_h / fh),
+            width,
+            height,
+        }
+    }
+}
+
+/// A camera's pixel grid in world space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// The eye.
+    pub eye: DVec3,
+    /// The direction through the image's top-left corner.
+    corner: DVec3,
+    /// One pixel to the right.
+    dx: DVec3,
+    /// One pixel down.
+    dy: DVec3,
+    /// Image width.
+    pub width: u32,
+    /// Image height.
+    pub height: u32,
+}
+
+impl Camera {
+    /// The ray through image point `(x, y)`, in pixels from the top-left
+    /// corner (pixel `(i, j)` covers `[i, i+1) × [j, j+1)`).
+    #[must_use]
+    pub fn ray(&self, x: f64, y: f64) -> Ray {
+        Ray::new(self.eye, self.corner + self.dx * x + self.dy * y)
+    }
+}

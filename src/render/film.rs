@@ -1,0 +1,152 @@
+//! Writing images: the colour PNG (8-bit sRGB), the depth image (16-bit,
+//! with its near and far distances in text chunks) and the normal image.
+//! Every file is written to a temporary name beside it and renamed into
+//! place, so a failed write never leaves half a file where a good one was.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::render::texture::linear_to_srgb;
+use crate::render::trace::Frame;
+
+/// Depth images map `near` to 0 and `far` to this value; pixels that hit
+/// nothing are 65535.
+pub const DEPTH_FAR_VALUE: u16 = 65534;
+
+/// The near and far first-hit distances of a depth image.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DepthRange {
+    /// The smallest first-hit distance.
+    pub near: f64,
+    /// The largest.
+    pub far: f64,
+}
+
+/// The colour image as 8-bit sRGB, rows from the top.
+#[must_use]
+pub fn srgb8(frame: &Frame) -> Vec<u8> {
+    frame.color.iter().flat_map(|c| c.to_array().map(|x| (linear_to_srgb(x) * 255.0).round() as u8)).collect()
+}
+
+/// Writes the colour image as a PNG.
+///
+/// # Errors
+/// If the file cannot be written.
+pub fn write_color(frame: &Frame, path: &Path) -> Result<(), Error> {
+    write_png(path, frame.width, frame.height, png::ColorType::Rgb, png::BitDepth::Eight, &srgb8(frame), &[])
+}
+
+/// Writes the depth image (16-bit grey) and returns its range, or `None`
+/// when nothing was hit (the image is then all 65535).
+///
+/// # Errors
+/// If the file cannot be written.
+pub fn write_depth(frame: &Frame, path: &Path) -> Result<Option<DepthRange>, Error> {
+    let hits = frame.first.iter().flatten().map(|h| h.distance);
+    let range = hits.clone().fold(None, |r: Option<DepthRange>, d| {
+        Some(r.map_or(DepthRange { near: d, far: d }, |r| DepthRange {
+            near: r.near.min(d),
+            far: r.far.max(d),
+        }))
+    });
+    let scale = range
+        .map_or(0.0, |r| if r.far > r.near { f64::from(DEPTH_FAR_VALUE) / (r.far - r.near) } else { 0.0 });
+    let data: Vec<u8> = frame
+        .first
+        .iter()
+        .flat_map(|h| {
+            let v = match (h, range) {
+                (Some(h), Some(r)) => ((h.distance - r.near) * scale).round() as u16,
+                _ => u16::MAX,
+            };
+            v.to_be_bytes()
+        })
+        .collect();
+    let text: Vec<(&str, String)> = match range {
+        Some(r) => vec![("near", format!("{:e}", r.near)), ("far", format!("{:e}", r.far))],
+        None => vec![],
+    };
+    write_png(
+        path,
+        frame.width,
+        frame.height,
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+        &data,
+        &text,
+    )?;
+    Ok(range)
+}
+
+/// Writes the normal image: each first-hit outward normal `n` as the
+/// colour `(n + 1) / 2`; pixels that hit nothing are black.
+///
+/// # Errors
+/// If the file cannot be written.
+pub fn write_normals(frame: &Frame, path: &Path) -> Result<(), Error> {
+    let data: Vec<u8> = frame
+        .first
+        .iter()
+        .flat_map(|h| match h {
+            Some(h) => h.normal.to_array().map(|x| ((x + 1.0) * 127.5).round().clamp(0.0, 255.0) as u8),
+            None => [0; 3],
+        })
+        .collect();
+    write_png(path, frame.width, frame.height, png::ColorType::Rgb, png::BitDepth::Eight, &data, &[])
+}
+
+fn write_png(
+    path: &Path,
+    w: u32,
+    h: u32,
+    color: png::ColorType,
+    depth: png::BitDepth,
+    data: &[u8],
+    text: &[(&str, String)],
+) -> Result<(), Error> {
+    write_atomically(path, |out| {
+        let mut enc = png::Encoder::new(out, w, h);
+        enc.set_color(color);
+        enc.set_depth(depth);
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        for (k, v) in text {
+            enc.add_text_chunk((*k).to_owned(), v.clone()).map_err(std::io::Error::other)?;
+        }
+        let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+        writer.write_image_data(data).map_err(std::io::Error::other)?;
+        writer.finish().map_err(std::io::Error::other)
+    })
+}
+
+/// Writes a file through `fill` under a temporary name in the same folder,
+/// then renames it over `path`. On any failure the temporary file is
+/// removed and `path` is untouched.
+///
+/// # Errors
+/// If the file cannot be created, written or renamed.
+pub fn write_atomically(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), Error> {
+    let io = |source| Error::Io { path: path.to_owned(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name =
+        path.file_name().ok_or_else(|| Error::Usage(format!("{}: not a file name", path.display())))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let tmp: PathBuf = dir.join(tmp_name);
+    let result = (|| {
+        let file = std::fs::File::create(&tmp)?;
+        let mut out = std::io::BufWriter::new(file);
+        fill(&mut out)?;
+        out.flush()?;
+        out.into_inner().map_err(std::io::IntoInnerError::into_error)?.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}

@@ -1,0 +1,498 @@
+//! The Whitted ray tracer: nearest hits from the kernel's spans, shading,
+//! and only the secondary rays the scene calls for.
+
+use std::time::Instant;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use crate::csg::{MaterialRef, Scratch};
+use crate::ray::Ray;
+use crate::render::camera::Camera;
+use crate::render::scene::{CutFaces, LightKind, Material, Scene};
+use crate::span::Hit;
+use crate::tol::{COORD_ULPS, SECONDARY_OFFSET_TOLS};
+
+/// Rays whose weight in the final pixel falls below this are not traced:
+/// they could change an 8-bit channel by less than half a step.
+const MIN_WEIGHT: f64 = 1.0 / 512.0;
+
+/// The stages a scene needs, decided once from the scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Effects {
+    /// Some light casts shadows.
+    pub shadows: bool,
+    /// Some material reflects (mirrors; refracting surfaces reflect under
+    /// total internal reflection and Fresnel weighting).
+    pub reflection: bool,
+    /// Some material transmits.
+    pub refraction: bool,
+    /// Some material is textured.
+    pub textures: bool,
+}
+
+impl Effects {
+    /// What `scene` calls for: only the materials its leaves use count.
+    #[must_use]
+    pub fn of(scene: &Scene) -> Self {
+        let mut used: Vec<&Material> = Vec::new();
+        let mut seen = vec![false; scene.materials.len()];
+        let mut default_used = false;
+        for o in &scene.objects {
+            for leaf in o.solid.leaves() {
+                for r in [leaf.material.as_ref(), leaf.host_material.as_ref()] {
+                    match r {
+                        Some(r) if !seen[r.id as usize] => {
+                            seen[r.id as usize] = true;
+                            used.push(&scene.materials[r.id as usize]);
+                        }
+                        Some(_) => {}
+                        None => default_used = true,
+                    }
+                }
+            }
+        }
+        if default_used {
+            used.push(&scene.default_material);
+        }
+        let bounces = scene.max_depth > 0;
+        Self {
+            shadows: !scene.objects.is_empty() && scene.lights.iter().any(|l| l.shadows),
+            reflection: bounces
+                && used.iter().any(|m| m.reflect > 0.0 || (m.transmit > 0.0 && (m.ior != 1.0 || m.fresnel))),
+            refraction: bounces && used.iter().any(|m| m.transmit > 0.0),
+            textures: used.iter().any(|m| m.texture.is_some()),
+        }
+    }
+
+    /// The names of the enabled effects.
+    #[must_use]
+    pub fn names(&self) -> Vec<&'static str> {
+        [
+            (self.shadows, "shadows"),
+            (self.reflection, "reflection"),
+            (self.refraction, "refraction"),
+            (self.textures, "textures"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect()
+    }
+}
+
+/// Rays traced, by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayCounts {
+    /// Primary rays from the camera.
+    pub camera: u64,
+    /// Shadow rays (any-hit queries towards a light).
+    pub shadow: u64,
+    /// Mirror reflection rays, including total internal reflection.
+    pub reflection: u64,
+    /// Refracted rays.
+    pub refraction: u64,
+}
+
+impl std::ops::AddAssign for RayCounts {
+    fn add_assign(&mut self, o: Self) {
+        self.camera += o.camera;
+        self.shadow += o.shadow;
+        self.reflection += o.reflection;
+        self.refraction += o.refraction;
+    }
+}
+
+/// How surfaces are lit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shading {
+    /// The scene's lights, shadows, reflection and refraction.
+    Whitted,
+    /// A light at the eye and no secondary rays: the preview.
+    Headlight,
+}
+
+/// The nearest surface crossing of a ray.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceHit {
+    /// The object crossed.
+    pub object: usize,
+    /// The span end crossed.
+    pub hit: Hit,
+    /// Whether the ray enters the object there (else it leaves it).
+    pub entering: bool,
+}
+
+/// What one camera sample saw first, for the depth and normal images.
+#[derive(Clone, Copy, Debug)]
+pub struct FirstHit {
+    /// The distance from the eye.
+    pub distance: f64,
+    /// The outward unit normal there.
+    pub normal: DVec3,
+}
+
+/// A tracer bound to a scene.
+#[derive(Debug)]
+pub struct Tracer<'s> {
+    scene: &'s Scene,
+    effects: Effects,
+    shading: Shading,
+    /// The scene tolerance secondary rays start off their surface by.
+    offset: f64,
+}
+
+impl<'s> Tracer<'s> {
+    /// A tracer for `scene`, with the effects it calls for.
+    #[must_use]
+    pub fn new(scene: &'s Scene, shading: Shading) -> Self {
+        let effects = match shading {
+            Shading::Whitted => Effects::of(scene),
+            Shading::Headlight => Effects { textures: Effects::of(scene).textures, ..Effects::default() },
+        };
+        Self { scene, effects, shading, offset: scene.linear_tolerance() }
+    }
+
+    /// The effects enabled.
+    #[must_use]
+    pub fn effects(&self) -> Effects {
+        self.effects
+    }
+
+    /// The nearest crossing of `ray` with any object's surface at `t > 0`.
+    #[must_use]
+    pub fn nearest(&self, ray: &Ray, scratch: &mut Scratch) -> Option<SurfaceHit> {
+        let mut best: Option<SurfaceHit> = None;
+        let mut best_t = f64::INFINITY;
+        for (k, o) in self.scene.objects.iter().enumerate() {
+            let spans = o.solid.spans_with(ray, 0.0, best_t, scratch);
+            let crossing = spans.as_slice().iter().find_map(|s| {
+                if s.enter.t > 0.0 {
+                    Some((s.enter, true))
+                } else if s.exit.t > 0.0 {
+                    Some((s.exit, false))
+                } else {
+                    None
+                }
+            });
+            if let Some((hit, entering)) = crossing
+                && hit.t < best_t
+            {
+                best_t = hit.t;
+                best = Some(SurfaceHit { object: k, hit, entering });
+            }
+        }
+        best
+    }
+
+    /// The material reference a crossing shows.
+    fn material_ref(&self, object: usize, hit: &Hit) -> Option<&'s MaterialRef> {
+        let leaf = &self.scene.objects[object].solid.leaves()[hit.leaf as usize];
+        if hit.flip && self.scene.cut_faces == CutFaces::Host && leaf.host_material.is_some() {
+            leaf.host_material.as_ref()
+        } else {
+            leaf.material.as_ref()
+        }
+    }
+
+    /// The colour seen along a camera ray, and what it hit first.
+    pub fn camera_ray(
+        &self,
+        ray: &Ray,
+        scratch: &mut Scratch,
+        counts: &mut RayCounts,
+    ) -> (DVec3, Option<FirstHit>) {
+        counts.camera += 1;
+        match self.nearest(ray, scratch) {
+            None => (self.scene.background, None),
+            Some(sh) => {
+                let n = self.scene.objects[sh.object].solid.normal(ray, &sh.hit);
+                let color = self.shade(ray, &sh, 0, 1.0, scratch, counts);
+                (color, Some(FirstHit { distance: sh.hit.t, normal: n }))
+            }
+        }
+    }
+
+    /// The colour seen along a secondary ray at recursion `depth`.
+    fn trace(
+        &self,
+        ray: &Ray,
+        depth: u32,
+        weight: f64,
+        scratch: &mut Scratch,
+        counts: &mut RayCounts,
+    ) -> DVec3 {
+        match self.nearest(ray, scratch) {
+            None => self.scene.background,
+            Some(sh) => self.shade(ray, &sh, depth, weight, scratch, counts),
+        }
+    }
+
+    /// How far a secondary ray starts off the surface at `p`.
+    fn offset_at(&self, p: DVec3) -> f64 {
+        SECONDARY_OFFSET_TOLS * self.offset.max(COORD_ULPS * f64::EPSILON * p.abs().max_element())
+    }
+
+    /// The light reaching `p` along `dir` from `dist` away: an any-hit query
+    /// that stops at the first opaque blocker; transmitting blockers pass
+    /// their `transmit` share (without bending the shadow ray).
+    fn shadow(&self, p: DVec3, dir: DVec3, dist: f64, scratch: &mut Scratch, counts: &mut RayCounts) -> f64 {
+        counts.shadow += 1;
+        let ray = Ray::new(p, dir);
+        let mut pass = 1.0;
+        for (k, o) in self.scene.objects.iter().enumerate() {
+            for s in o.solid.spans_with(&ray, 0.0, dist, scratch).as_slice() {
+                if s.exit.t <= 0.0 || s.enter.t >= dist {
+                    continue;
+                }
+                let hit = if s.enter.t > 0.0 { s.enter } else { s.exit };
+                let transmit = self.scene.material(self.material_ref(k, &hit)).transmit;
+                if transmit <= 0.0 {
+                    return 0.0;
+                }
+                pass *= transmit;
+            }
+        }
+        pass
+    }
+
+    /// The index of refraction at the point `t` along `ray`, outside `object`:
+    /// that of another object whose spans contain it, else 1 (air).
+    fn medium_outside(&self, ray: &Ray, t: f64, object: usize, scratch: &mut Scratch) -> f64 {
+        for (k, o) in self.scene.objects.iter().enumerate() {
+            if k == object || !o.solid.bounds().contains(ray.at(t)) {
+                continue;
+            }
+            for s in o.solid.spans_with(ray, t, t, scratch).as_slice() {
+                if s.enter.t < t && t < s.exit.t {
+                    return self.scene.material(self.material_ref(k, &s.enter)).ior;
+                }
+            }
+        }
+        1.0
+    }
+
+    /// The colour leaving a surface crossing towards the ray's origin.
+    fn shade(
+        &self,
+        ray: &Ray,
+        sh: &SurfaceHit,
+        depth: u32,
+        weight: f64,
+        scratch: &mut Scratch,
+        counts: &mut RayCounts,
+    ) -> DVec3 {
+        let scene = self.scene;
+        let solid = &scene.objects[sh.object].solid;
+        let p = ray.at(sh.hit.t);
+        let n = solid.normal(ray, &sh.hit);
+        // The normal on the side the ray arrives from.
+        let nf = if n.dot(ray.dir) <= 0.0 { n } else { -n };
+        let mref = self.material_ref(sh.object, &sh.hit);
+        let mat = scene.material(mref);
+        let base = match (mat.texture, mref) {
+            (Some(tex), Some(r)) if self.effects.textures => {
+                let fp = r.frame_from_world.transform_point3(p);
+                let fnorm = r.frame_from_world.matrix3.inverse().transpose() * n;
+                let uv = mat.mapping.uv(fp, fnorm) * mat.uv_scale + mat.uv_offset;
+                scene.textures[tex as usize].color(uv)
+            }
+            _ => mat.color,
+        };
+        if self.shading == Shading::Headlight {
+            return base * (0.15 + 0.85 * nf.dot(ray.dir).abs());
+        }
+        let off = self.offset_at(p);
+        let outside = p + nf * off;
+        let opacity = 1.0 - mat.transmit;
+        let mut color = scene.ambient * base * (mat.ambient * opacity);
+        let mirror = reflect(ray.dir, nf);
+        for light in &scene.lights {
+            let (l, dist) = match light.kind {
+                LightKind::Point { position } => {
+                    let d = position - p;
+                    let len = d.length();
+                    (d / len, len)
+                }
+                LightKind::Directional { direction } => (-direction, f64::INFINITY),
+            };
+            let cos = nf.dot(l);
+            if !(cos > 0.0) {
+                continue;
+            }
+            let pass = if self.effects.shadows && light.shadows {
+                self.shadow(outside, l, dist - off, scratch, counts)
+            } else {
+                1.0
+            };
+            if pass == 0.0 {
+                continue;
+            }
+            let mut c = base * (mat.diffuse * cos * opacity);
+            if mat.phong > 0.0 {
+                c += DVec3::splat(mat.phong * mirror.dot(l).max(0.0).powf(mat.phong_size));
+            }
+            color += light.radiance * c * pass;
+        }
+        if depth >= scene.max_depth {
+            return color;
+        }
+        let mut kr = if self.effects.reflection { mat.reflect } else { 0.0 };
+        if self.effects.refraction && mat.transmit > 0.0 {
+            let other = self.medium_outside(ray, sh.hit.t, sh.object, scratch);
+            let (n1, n2) = if sh.entering { (other, mat.ior) } else { (mat.ior, other) };
+            match refract(ray.dir, nf, n1 / n2) {
+                None => {
+                    // Total internal reflection.
+                    if self.effects.reflection {
+                        kr += mat.transmit;
+                    }
+                }
+                Some(t) => {
+                    let cos_i = -ray.dir.dot(nf);
+                    let f = if mat.fresnel { schlick(n1, n2, cos_i, -t.dot(nf)) } else { 0.0 };
+                    if self.effects.reflection {
+                        kr += mat.transmit * f;
+                    }
+                    let kt = mat.transmit * (1.0 - f);
+                    if kt * weight > MIN_WEIGHT {
+                        counts.refraction += 1;
+                        let r = Ray::new(p - nf * off, t);
+                        color += self.trace(&r, depth + 1, weight * kt, scratch, counts) * kt;
+                    }
+                }
+            }
+        }
+        if kr * weight > MIN_WEIGHT {
+            counts.reflection += 1;
+            let r = Ray::new(outside, mirror);
+            color += self.trace(&r, depth + 1, weight * kr, scratch, counts) * kr;
+        }
+        color
+    }
+}
+
+/// The mirror direction of `d` about the unit normal `n`: R = D + 2(−N·D)N.
+#[must_use]
+pub fn reflect(d: DVec3, n: DVec3) -> DVec3 {
+    d + n * (2.0 * -n.dot(d))
+}
+
+/// The refracted direction of unit `d` through a surface with unit normal
+/// `n` facing the incoming side, for `eta = n1 / n2` (Snell's law), or
+/// `None` under total internal reflection.
+#[must_use]
+pub fn refract(d: DVec3, n: DVec3, eta: f64) -> Option<DVec3> {
+    let cos_i = -n.dot(d);
+    let k = 1.0 - eta * eta * (1.0 - cos_i * cos_i);
+    if k < 0.0 {
+        return None;
+    }
+    Some(d * eta + n * (eta * cos_i - k.sqrt()))
+}
+
+/// Schlick's approximation of the Fresnel reflectance between media `n1`
+/// and `n2`, from the cosines of the incident and transmitted angles (the
+/// larger angle's cosine is used, so that it is right from either side).
+#[must_use]
+pub fn schlick(n1: f64, n2: f64, cos_i: f64, cos_t: f64) -> f64 {
+    let r0 = ((n1 - n2) / (n1 + n2)).powi(2);
+    let c = if n1 <= n2 { cos_i } else { cos_t };
+    r0 + (1.0 - r0) * (1.0 - c).powi(5)
+}
+
+/// A rendered image and what it took.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Linear RGB, rows from the top.
+    pub color: Vec<DVec3>,
+    /// First-hit distance of each pixel's first sample (its centre at 1 spp).
+    pub first: Vec<Option<FirstHit>>,
+    /// Rays by kind.
+    pub counts: RayCounts,
+    /// Seconds spent tracing.
+    pub seconds: f64,
+}
+
+/// Edge of the square tiles rendered in parallel.
+const TILE: u32 = 16;
+
+/// Renders `w × h` pixels through `camera` with `spp` stratified samples
+/// per pixel, in parallel over tiles; `progress` is told as tiles complete.
+#[must_use]
+pub fn render(tracer: &Tracer, camera: &Camera, spp: u32, progress: &(dyn Fn(u64) + Sync)) -> Frame {
+    let (w, h) = (camera.width, camera.height);
+    let start = Instant::now();
+    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
+        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
+        .collect();
+    let nx = f64::from(spp).sqrt().ceil() as u32;
+    let ny = spp.div_ceil(nx);
+    let done: Vec<(u32, u32, Vec<DVec3>, Vec<Option<FirstHit>>, RayCounts)> = tiles
+        .par_iter()
+        .map_init(Scratch::default, |scratch, &(x0, y0)| {
+            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            let mut counts = RayCounts::default();
+            let mut color = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+            let mut first = Vec::with_capacity(color.capacity());
+            for j in y0..y1 {
+                for i in x0..x1 {
+                    let mut sum = DVec3::ZERO;
+                    let mut hit0 = None;
+                    for k in 0..spp {
+                        let (dx, dy) = if spp == 1 {
+                            (0.5, 0.5)
+                        } else {
+                            let (sx, sy) = (k % nx, k / nx);
+                            let (a, b) = jitter(i, j, k);
+                            ((f64::from(sx) + a) / f64::from(nx), (f64::from(sy) + b) / f64::from(ny))
+                        };
+                        let ray = camera.ray(f64::from(i) + dx, f64::from(j) + dy);
+                        let (c, hit) = tracer.camera_ray(&ray, scratch, &mut counts);
+                        sum += c;
+                        if k == 0 {
+                            hit0 = hit;
+                        }
+                    }
+                    color.push(sum / f64::from(spp));
+                    first.push(hit0);
+                }
+            }
+            progress(1);
+            (x0, y0, color, first, counts)
+        })
+        .collect();
+    let mut frame = Frame {
+        width: w,
+        height: h,
+        color: vec![DVec3::ZERO; (w * h) as usize],
+        first: vec![None; (w * h) as usize],
+        counts: RayCounts::default(),
+        seconds: 0.0,
+    };
+    for (x0, y0, color, first, counts) in done {
+        let tw = (x0 + TILE).min(w) - x0;
+        for (k, (c, f)) in color.into_iter().zip(first).enumerate() {
+            let (i, j) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
+            frame.color[(j * w + i) as usize] = c;
+            frame.first[(j * w + i) as usize] = f;
+        }
+        frame.counts += counts;
+    }
+    frame.seconds = start.elapsed().as_secs_f64();
+    frame
+}
+
+/// Two reproducible numbers in `[0, 1)` for sample `k` of pixel `(i, j)`
+/// (splitmix64 of the three).
+fn jitter(i: u32, j: u32, k: u32) -> (f64, f64) {
+    let mut z = (u64::from(i) << 40 ^ u64::from(j) << 20 ^ u64::from(k)).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    let unit = |x: u64| (x >> 11) as f64 / (1u64 << 53) as f64;
+    (unit(z), unit(z.rotate_left(32)))
+}
