@@ -180,3 +180,42 @@ pub fn sphere_union(n: usize) -> Model {
 /// The camera used for the sphere unions: looking at the cube from outside.
 pub const SPHERES_CAMERA: BenchCamera =
     BenchCamera { eye: DVec3::new(2.5, -4.0, 2.0), look_at: DVec3::ZERO, up: DVec3::Z, hfov_deg: 40.0 };
+
+/// The reference scene of the render benchmark: bench1's solids with the
+/// camera, light and checkered ground of its POV-Ray file.
+pub const BENCH1_SCENE_NAME: &str = "csg-scenes/bench1.ron";
+/// Its text.
+pub const BENCH1_SCENE: &str = include_str!("../csg-scenes/bench1.ron");
+
+/// Renders `scene` (shaded, with every effect it calls for) at `w × h`,
+/// one sample per pixel, `runs` times on `threads` threads; keeps the best
+/// trace time. `rays` counts camera rays, `hits` the shadow rays.
+#[must_use]
+pub fn render_scene(
+    name: &str,
+    scene: &crate::render::scene::Scene,
+    w: u32,
+    h: u32,
+    threads: usize,
+    runs: u32,
+) -> BenchResult {
+    use crate::render::trace::{Shading, Tracer, render};
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let camera = scene.camera.unwrap_or_default().resolve(&scene.framed_bounds(), w, h);
+    let tracer = Tracer::new(scene, Shading::Whitted);
+    let mut best = f64::INFINITY;
+    let mut shadow = 0;
+    for _ in 0..runs.max(1) {
+        let frame = pool.install(|| render(&tracer, &camera, 1, &|_| {}));
+        best = best.min(frame.seconds);
+        shadow = frame.counts.shadow;
+    }
+    BenchResult {
+        name: name.to_owned(),
+        primitives: scene.objects.iter().map(|o| o.solid.primitive_count()).sum(),
+        rays: u64::from(w) * u64::from(h),
+        hits: shadow,
+        seconds: best,
+        threads,
+    }
+}

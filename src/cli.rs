@@ -14,6 +14,7 @@ use crate::load::{Format, load_scene, load_solid, parse_model, parse_scene};
 use crate::query::Segment;
 use crate::ray::Ray;
 use crate::render::job::{self, Job, MAX_SPP};
+use crate::render::scene::Scene;
 use crate::render::trace::Shading;
 use crate::scene::ron::MAX_IMAGE_SIDE;
 
@@ -525,6 +526,28 @@ fn run_bench(width: u32, height: u32, runs: u32, model: Option<&Path>, out: &mut
             out,
         )?;
     }
+    writeln!(
+        out,
+        "rendering {} at {width}x{height}, 1 sample per pixel, shaded with shadows, best of {runs}",
+        bench::BENCH1_SCENE_NAME
+    )
+    .map_err(stdout_err)?;
+    let scene = Scene::build(parse_scene(bench::BENCH1_SCENE_NAME, bench::BENCH1_SCENE, Format::Ron)?)?;
+    for threads in [1, cores] {
+        let r = bench::render_scene("bench1 render", &scene, width, height, threads, runs);
+        let line = format!(
+            "{:<28} {:>7} prims {:>2} thr {:>9} rays {:>8.3} ms {:>8.2} Mrays/s (camera; +{} shadow rays)",
+            r.name,
+            r.primitives,
+            r.threads,
+            r.rays,
+            r.seconds * 1e3,
+            r.rays_per_second() / 1e6,
+            r.hits
+        );
+        writeln!(out, "{line}").map_err(stdout_err)?;
+    }
+    writeln!(out, "primary-ray classification at {width}x{height}, best of {runs}").map_err(stdout_err)?;
     for n in [10, 100, 1000, 10_000] {
         let s = Solid::build(&bench::sphere_union(n))?;
         for threads in [1, cores] {

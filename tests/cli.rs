@@ -448,52 +448,16 @@ fn bench_runs_every_workload() {
 }
 
 #[test]
-#[cfg_attr(
-    debug_assertions,
-    ignore = "measures bench1's volume twice: minutes unoptimized; run with --release"
-)]
-fn no_arguments_runs_the_example() {
+fn no_arguments_renders_the_demo_and_says_where() {
     let dir = Dir::new("demo");
     let out = ok(&dir, &[], "");
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("csg-scenes/bench1.scad");
-    let source = std::fs::read_to_string(&scene).expect("read bench1.scad");
-    // Every primitive call of the file, counted in its text.
-    let code: String =
-        source.lines().map(|l| l.split("//").next().unwrap_or("")).collect::<Vec<_>>().join("\n");
-    let prims: usize = ["sphere(", "cube(", "cylinder("].iter().map(|p| code.matches(p).count()).sum();
-    says(
-        &out,
-        &[
-            "$ raycsg check csg-scenes/bench1.scad",
-            &format!("csg-scenes/bench1.scad: ok: {prims} primitives"),
-        ],
-    );
-    says(
-        &out,
-        &[
-            "$ raycsg ray csg-scenes/bench1.scad --origin 0,-10,1 --dir 0,1,0",
-            "Origin (0, -10, 1)  Direction (0, 1, 0)",
-        ],
-    );
-    // The ray crosses the logo (a 2-cube rotated 30° about z at (0, 0, 1),
-    // whose y-drill of radius 0.5 it leaves at local x = 0.5, so 1 from the
-    // centre along the ray) and then the cone at (0, 3.5), radius 0.35 at z = 1.
-    let wall = 2.0 / 3f64.sqrt();
-    let want = [(10.0 - wall, 9.0), (11.0, 10.0 + wall), (13.15, 13.85)];
-    let rows = table_rows(&out);
-    assert_eq!(rows.len(), want.len(), "{out}");
-    for (row, (t_in, t_out)) in rows.iter().zip(want) {
-        assert!((row.0 - t_in).abs() < 1e-6 && (row.1 - t_out).abs() < 1e-6, "{row:?} vs {t_in}, {t_out}");
-    }
-    assert!(rows[0].3.starts_with("box#") && rows[2].3.starts_with("cone#"), "{rows:?}");
-    // The volume line agrees with `volume` on the same file.
-    let line = out.lines().find(|l| l.starts_with("volume ")).expect("a volume line");
-    let words: Vec<&str> = line.split_whitespace().collect();
-    let (v, bound): (f64, f64) =
-        (words[1].parse().expect("volume"), words[3].trim_end_matches(',').parse().expect("bound"));
-    let scene = scene.display().to_string();
-    let (v2, bound2) = volume_json(&dir, &scene, &[]);
-    assert!((v - v2).abs() <= bound + bound2, "{v} ± {bound} vs {v2} ± {bound2}");
+    let png = dir.0.join("raycsg-demo.png");
+    says(&out, &["csg-scenes/demo.ron", "640x480", &png.display().to_string()]);
+    let img = image::open(&png).expect("the demo image decodes").into_rgb8();
+    assert_eq!(img.dimensions(), (640, 480));
+    // Not a blank frame: the demo's objects and floor give many colours.
+    let distinct: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    assert!(distinct.len() > 1000, "only {} distinct colours", distinct.len());
 }
 
 // ---------------------------------------------------------------------------

@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
-use crate::render::texture::linear_to_srgb;
+use crate::render::texture::srgb_to_linear;
 use crate::render::trace::Frame;
 
 /// Depth images map `near` to 0 and `far` to this value; pixels that hit
@@ -26,7 +26,12 @@ pub struct DepthRange {
 /// The colour image as 8-bit sRGB, rows from the top.
 #[must_use]
 pub fn srgb8(frame: &Frame) -> Vec<u8> {
-    frame.color.iter().flat_map(|c| c.to_array().map(|x| (linear_to_srgb(x) * 255.0).round() as u8)).collect()
+    // The linear values where the 8-bit code steps up: code k+1 starts at
+    // the linear value of (k + ½)/255, so counting the thresholds below x
+    // is exactly round(255 · sRGB(x)), without a `powf` per channel.
+    static STEPS: std::sync::OnceLock<[f64; 255]> = std::sync::OnceLock::new();
+    let steps = STEPS.get_or_init(|| std::array::from_fn(|k| srgb_to_linear((k as f64 + 0.5) / 255.0)));
+    frame.color.iter().flat_map(|c| c.to_array().map(|x| steps.partition_point(|&s| s <= x) as u8)).collect()
 }
 
 /// Writes the colour image as a PNG.
@@ -96,6 +101,38 @@ pub fn write_normals(frame: &Frame, path: &Path) -> Result<(), Error> {
     write_png(path, frame.width, frame.height, png::ColorType::Rgb, png::BitDepth::Eight, &data, &[])
 }
 
+#[cfg(test)]
+mod tests {
+    use glam::DVec3;
+
+    use super::*;
+    use crate::render::texture::linear_to_srgb;
+
+    #[test]
+    fn srgb8_rounds_like_the_transfer_function() {
+        let values: Vec<f64> =
+            (0..=20_000).map(|k| f64::from(k) / 20_000.0).chain([-1.0, 2.0, 0.0031308]).collect();
+        let frame = Frame {
+            width: values.len() as u32,
+            height: 1,
+            color: values.iter().map(|&x| DVec3::splat(x)).collect(),
+            first: vec![None; values.len()],
+            counts: Default::default(),
+            seconds: 0.0,
+        };
+        let got = srgb8(&frame);
+        for (k, &x) in values.iter().enumerate() {
+            let want = (linear_to_srgb(x) * 255.0).round() as u8;
+            // Exactly at a threshold the two may round apart by one.
+            assert!(got[3 * k].abs_diff(want) <= 1, "{x}: {} vs {want}", got[3 * k]);
+            if got[3 * k] != want {
+                let mid = (f64::from(got[3 * k].max(want)) - 0.5) / 255.0;
+                assert!((linear_to_srgb(x) - mid).abs() < 1e-12, "{x} is not at a rounding threshold");
+            }
+        }
+    }
+}
+
 fn write_png(
     path: &Path,
     w: u32,
@@ -110,6 +147,7 @@ fn write_png(
         enc.set_color(color);
         enc.set_depth(depth);
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        enc.set_compression(png::Compression::Fast);
         for (k, v) in text {
             enc.add_text_chunk((*k).to_owned(), v.clone()).map_err(std::io::Error::other)?;
         }

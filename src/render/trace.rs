@@ -10,6 +10,7 @@ use crate::csg::{MaterialRef, Scratch};
 use crate::ray::Ray;
 use crate::render::camera::Camera;
 use crate::render::scene::{CutFaces, LightKind, Material, Scene};
+use crate::render::texture::Mapping;
 use crate::span::Hit;
 use crate::tol::{COORD_ULPS, SECONDARY_OFFSET_TOLS};
 
@@ -164,6 +165,11 @@ impl<'s> Tracer<'s> {
         let mut best: Option<SurfaceHit> = None;
         let mut best_t = f64::INFINITY;
         for (k, o) in self.scene.objects.iter().enumerate() {
+            // The box test first: most objects are missed, and it is far
+            // cheaper than setting up a classification.
+            if o.solid.bounds().clip(ray, 0.0, best_t).is_none() {
+                continue;
+            }
             let spans = o.solid.spans_with(ray, 0.0, best_t, scratch);
             let crossing = spans.as_slice().iter().find_map(|s| {
                 if s.enter.t > 0.0 {
@@ -240,6 +246,9 @@ impl<'s> Tracer<'s> {
         let ray = Ray::new(p, dir);
         let mut pass = 1.0;
         for (k, o) in self.scene.objects.iter().enumerate() {
+            if o.solid.bounds().clip(&ray, 0.0, dist).is_none() {
+                continue;
+            }
             for s in o.solid.spans_with(&ray, 0.0, dist, scratch).as_slice() {
                 if s.exit.t <= 0.0 || s.enter.t >= dist {
                     continue;
@@ -292,7 +301,13 @@ impl<'s> Tracer<'s> {
         let base = match (mat.texture, mref) {
             (Some(tex), Some(r)) if self.effects.textures => {
                 let fp = r.frame_from_world.transform_point3(p);
-                let fnorm = r.frame_from_world.matrix3.inverse().transpose() * n;
+                // Only box mapping looks at the normal (in the frame: by the
+                // inverse transpose of the frame's map).
+                let fnorm = if mat.mapping == Mapping::Box {
+                    r.frame_from_world.matrix3.inverse().transpose() * n
+                } else {
+                    n
+                };
                 let uv = mat.mapping.uv(fp, fnorm) * mat.uv_scale + mat.uv_offset;
                 scene.textures[tex as usize].color(uv)
             }
@@ -328,8 +343,9 @@ impl<'s> Tracer<'s> {
                 continue;
             }
             let mut c = base * (mat.diffuse * cos * opacity);
-            if mat.phong > 0.0 {
-                c += DVec3::splat(mat.phong * mirror.dot(l).max(0.0).powf(mat.phong_size));
+            let along = mirror.dot(l);
+            if mat.phong > 0.0 && along > 0.0 {
+                c += DVec3::splat(mat.phong * along.powf(mat.phong_size));
             }
             color += light.radiance * c * pass;
         }
