@@ -526,6 +526,16 @@ fn run_bench(width: u32, height: u32, runs: u32, model: Option<&Path>, out: &mut
             out,
         )?;
     }
+    for n in [10, 100, 1000, 10_000] {
+        let s = Solid::build(&bench::sphere_union(n))?;
+        for threads in [1, cores] {
+            let name = format!("union of {n} spheres");
+            report(
+                bench::primary_rays(&name, &s, &bench::SPHERES_CAMERA, width, height, threads, runs),
+                out,
+            )?;
+        }
+    }
     writeln!(
         out,
         "rendering {} at {width}x{height}, 1 sample per pixel, shaded with shadows, best of {runs}",
@@ -546,17 +556,6 @@ fn run_bench(width: u32, height: u32, runs: u32, model: Option<&Path>, out: &mut
             r.hits
         );
         writeln!(out, "{line}").map_err(stdout_err)?;
-    }
-    writeln!(out, "primary-ray classification at {width}x{height}, best of {runs}").map_err(stdout_err)?;
-    for n in [10, 100, 1000, 10_000] {
-        let s = Solid::build(&bench::sphere_union(n))?;
-        for threads in [1, cores] {
-            let name = format!("union of {n} spheres");
-            report(
-                bench::primary_rays(&name, &s, &bench::SPHERES_CAMERA, width, height, threads, runs),
-                out,
-            )?;
-        }
     }
     Ok(())
 }

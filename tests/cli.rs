@@ -425,8 +425,16 @@ fn bench_runs_every_workload() {
         "union of 1000 spheres",
         "union of 10000 spheres",
     ];
-    assert_eq!(lines.len(), 1 + 2 * names.len(), "{out}");
-    for (i, line) in lines[1..].iter().enumerate() {
+    assert_eq!(lines.len(), 1 + 2 * names.len() + 3, "{out}");
+    // Then the render of bench1.ron, on one thread and on all cores.
+    assert!(lines[11].starts_with("rendering csg-scenes/bench1.ron at 32x24"), "{out}");
+    for line in &lines[12..] {
+        assert!(
+            line.starts_with("bench1 render") && line.contains(" 768 rays ") && line.contains("shadow rays"),
+            "{line}"
+        );
+    }
+    for (i, line) in lines[1..11].iter().enumerate() {
         assert!(line.starts_with(names[i / 2]), "line {i}: {line}");
         assert!(line.contains(" 768 rays ") && line.contains("Mrays/s"), "{line}");
         let hit: f64 = line
