@@ -212,7 +212,7 @@ impl<'s> Tracer<'s> {
             None => (self.scene.background, None),
             Some(sh) => {
                 let n = self.scene.objects[sh.object].solid.normal(ray, &sh.hit);
-                let color = self.shade(ray, &sh, 0, 1.0, scratch, counts);
+                let color = self.shade(ray, &sh, n, 0, 1.0, scratch, counts);
                 (color, Some(FirstHit { distance: sh.hit.t, normal: n }))
             }
         }
@@ -229,7 +229,10 @@ impl<'s> Tracer<'s> {
     ) -> DVec3 {
         match self.nearest(ray, scratch) {
             None => self.scene.background,
-            Some(sh) => self.shade(ray, &sh, depth, weight, scratch, counts),
+            Some(sh) => {
+                let n = self.scene.objects[sh.object].solid.normal(ray, &sh.hit);
+                self.shade(ray, &sh, n, depth, weight, scratch, counts)
+            }
         }
     }
 
@@ -280,20 +283,21 @@ impl<'s> Tracer<'s> {
         1.0
     }
 
-    /// The colour leaving a surface crossing towards the ray's origin.
+    /// The colour leaving a surface crossing towards the ray's origin; `n`
+    /// is the solid's outward normal there.
+    #[allow(clippy::too_many_arguments)]
     fn shade(
         &self,
         ray: &Ray,
         sh: &SurfaceHit,
+        n: DVec3,
         depth: u32,
         weight: f64,
         scratch: &mut Scratch,
         counts: &mut RayCounts,
     ) -> DVec3 {
         let scene = self.scene;
-        let solid = &scene.objects[sh.object].solid;
         let p = ray.at(sh.hit.t);
-        let n = solid.normal(ray, &sh.hit);
         // The normal on the side the ray arrives from.
         let nf = if n.dot(ray.dir) <= 0.0 { n } else { -n };
         let mref = self.material_ref(sh.object, &sh.hit);
