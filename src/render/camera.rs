@@ -110,6 +110,46 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// The image point `(x, y)` in pixels that world point `p` projects to,
+    /// or `None` when `p` is not in front of the eye.
+    #[must_use]
+    pub fn project(&self, p: DVec3) -> Option<(f64, f64)> {
+        let centre =
+            self.corner + self.dx * (f64::from(self.width) / 2.0) + self.dy * (f64::from(self.height) / 2.0);
+        let v = p - self.eye;
+        let depth = v.dot(centre) / centre.length_squared();
+        if !(depth > 0.0) {
+            return None;
+        }
+        let on_plane = v / depth - self.corner;
+        Some((
+            on_plane.dot(self.dx) / self.dx.length_squared(),
+            on_plane.dot(self.dy) / self.dy.length_squared(),
+        ))
+    }
+
+    /// The image rectangle `[x0, x1] × [y0, y1]` that every camera ray
+    /// meeting `b` passes through, or `None` when `b` reaches behind the
+    /// eye (then any ray may meet it). The projection of a box in front of
+    /// the eye lies within the bounds of its projected corners.
+    #[must_use]
+    pub fn screen_bounds(&self, b: &Aabb) -> Option<[f64; 4]> {
+        if b.is_empty() {
+            return Some([f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY]);
+        }
+        let mut r = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        for k in 0..8 {
+            let c = DVec3::new(
+                if k & 1 == 0 { b.min.x } else { b.max.x },
+                if k & 2 == 0 { b.min.y } else { b.max.y },
+                if k & 4 == 0 { b.min.z } else { b.max.z },
+            );
+            let (x, y) = self.project(c)?;
+            r = [r[0].min(x), r[1].max(x), r[2].min(y), r[3].max(y)];
+        }
+        Some(r)
+    }
+
     /// The ray through image point `(x, y)`, in pixels from the top-left
     /// corner (pixel `(i, j)` covers `[i, i+1) × [j, j+1)`).
     #[must_use]

@@ -81,11 +81,8 @@ impl Texture {
     pub fn color(&self, uv: DVec2) -> DVec3 {
         match self {
             Self::Checker { a, b } => {
-                if (uv.x.floor() + uv.y.floor()).rem_euclid(2.0) < 1.0 {
-                    *a
-                } else {
-                    *b
-                }
+                // Parity of ⌊u⌋ + ⌊v⌋ (saturating casts are exact far below 2⁶³).
+                if ((uv.x.floor() as i64).wrapping_add(uv.y.floor() as i64) & 1) == 0 { *a } else { *b }
             }
             Self::Stripes { a, b } => {
                 if uv.x - uv.x.floor() < 0.5 {

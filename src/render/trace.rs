@@ -6,6 +6,7 @@ use std::time::Instant;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::aabb::Aabb;
 use crate::csg::{MaterialRef, Scratch};
 use crate::ray::Ray;
 use crate::render::camera::Camera;
@@ -140,6 +141,8 @@ pub struct Tracer<'s> {
     shading: Shading,
     /// The scene tolerance secondary rays start off their surface by.
     offset: f64,
+    /// Each object's bounds.
+    bounds: Vec<Aabb>,
 }
 
 impl<'s> Tracer<'s> {
@@ -150,7 +153,8 @@ impl<'s> Tracer<'s> {
             Shading::Whitted => Effects::of(scene),
             Shading::Headlight => Effects { textures: Effects::of(scene).textures, ..Effects::default() },
         };
-        Self { scene, effects, shading, offset: scene.linear_tolerance() }
+        let bounds = scene.objects.iter().map(|o| o.solid.bounds()).collect();
+        Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds }
     }
 
     /// The effects enabled.
@@ -162,12 +166,23 @@ impl<'s> Tracer<'s> {
     /// The nearest crossing of `ray` with any object's surface at `t > 0`.
     #[must_use]
     pub fn nearest(&self, ray: &Ray, scratch: &mut Scratch) -> Option<SurfaceHit> {
+        self.nearest_among(ray, 0..self.scene.objects.len() as u32, scratch)
+    }
+
+    /// As [`Tracer::nearest`], among the objects `candidates` only.
+    fn nearest_among(
+        &self,
+        ray: &Ray,
+        candidates: impl Iterator<Item = u32>,
+        scratch: &mut Scratch,
+    ) -> Option<SurfaceHit> {
         let mut best: Option<SurfaceHit> = None;
         let mut best_t = f64::INFINITY;
-        for (k, o) in self.scene.objects.iter().enumerate() {
+        for k in candidates {
+            let (k, o) = (k as usize, &self.scene.objects[k as usize]);
             // The box test first: most objects are missed, and it is far
             // cheaper than setting up a classification.
-            if o.solid.bounds().clip(ray, 0.0, best_t).is_none() {
+            if self.bounds[k].clip(ray, 0.0, best_t).is_none() {
                 continue;
             }
             let spans = o.solid.spans_with(ray, 0.0, best_t, scratch);
@@ -207,8 +222,19 @@ impl<'s> Tracer<'s> {
         scratch: &mut Scratch,
         counts: &mut RayCounts,
     ) -> (DVec3, Option<FirstHit>) {
+        self.camera_ray_among(ray, 0..self.scene.objects.len() as u32, scratch, counts)
+    }
+
+    /// As [`Tracer::camera_ray`], where only `candidates` can be hit.
+    fn camera_ray_among(
+        &self,
+        ray: &Ray,
+        candidates: impl Iterator<Item = u32>,
+        scratch: &mut Scratch,
+        counts: &mut RayCounts,
+    ) -> (DVec3, Option<FirstHit>) {
         counts.camera += 1;
-        match self.nearest(ray, scratch) {
+        match self.nearest_among(ray, candidates, scratch) {
             None => (self.scene.background, None),
             Some(sh) => {
                 let n = self.scene.objects[sh.object].solid.normal(ray, &sh.hit);
@@ -249,7 +275,7 @@ impl<'s> Tracer<'s> {
         let ray = Ray::new(p, dir);
         let mut pass = 1.0;
         for (k, o) in self.scene.objects.iter().enumerate() {
-            if o.solid.bounds().clip(&ray, 0.0, dist).is_none() {
+            if self.bounds[k].clip(&ray, 0.0, dist).is_none() {
                 continue;
             }
             for s in o.solid.spans_with(&ray, 0.0, dist, scratch).as_slice() {
@@ -349,7 +375,7 @@ impl<'s> Tracer<'s> {
             let mut c = base * (mat.diffuse * cos * opacity);
             let along = mirror.dot(l);
             if mat.phong > 0.0 && along > 0.0 {
-                c += DVec3::splat(mat.phong * along.powf(mat.phong_size));
+                c += DVec3::splat(mat.phong * pow(along, mat.phong_size));
             }
             color += light.radiance * c * pass;
         }
@@ -389,6 +415,12 @@ impl<'s> Tracer<'s> {
         }
         color
     }
+}
+
+/// `x^e`, by repeated squaring when `e` is a small whole number (the usual
+/// Phong exponent), which is exact to a few ulps and far cheaper than `powf`.
+fn pow(x: f64, e: f64) -> f64 {
+    if e == e.trunc() && (0.0..=1024.0).contains(&e) { x.powi(e as i32) } else { x.powf(e) }
 }
 
 /// The mirror direction of `d` about the unit normal `n`: R = D + 2(−N·D)N.
@@ -451,10 +483,22 @@ pub fn render(tracer: &Tracer, camera: &Camera, spp: u32, progress: &(dyn Fn(u64
         .collect();
     let nx = f64::from(spp).sqrt().ceil() as u32;
     let ny = spp.div_ceil(nx);
+    // Each object's image rectangle: a tile's camera rays need only test
+    // the objects whose rectangle meets the tile.
+    let rects: Vec<Option<[f64; 4]>> = tracer.bounds.iter().map(|b| camera.screen_bounds(b)).collect();
     let done: Vec<(u32, u32, Vec<DVec3>, Vec<Option<FirstHit>>, RayCounts)> = tiles
         .par_iter()
         .map_init(Scratch::default, |scratch, &(x0, y0)| {
             let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            // One pixel of slack on every side covers rounding in the projection.
+            let (fx0, fx1, fy0, fy1) =
+                (f64::from(x0) - 1.0, f64::from(x1) + 1.0, f64::from(y0) - 1.0, f64::from(y1) + 1.0);
+            let candidates: Vec<u32> = (0..rects.len() as u32)
+                .filter(|&k| match rects[k as usize] {
+                    None => true,
+                    Some([a, b, c, d]) => a <= fx1 && b >= fx0 && c <= fy1 && d >= fy0,
+                })
+                .collect();
             let mut counts = RayCounts::default();
             let mut color = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
             let mut first = Vec::with_capacity(color.capacity());
@@ -471,7 +515,8 @@ pub fn render(tracer: &Tracer, camera: &Camera, spp: u32, progress: &(dyn Fn(u64
                             ((f64::from(sx) + a) / f64::from(nx), (f64::from(sy) + b) / f64::from(ny))
                         };
                         let ray = camera.ray(f64::from(i) + dx, f64::from(j) + dy);
-                        let (c, hit) = tracer.camera_ray(&ray, scratch, &mut counts);
+                        let (c, hit) =
+                            tracer.camera_ray_among(&ray, candidates.iter().copied(), scratch, &mut counts);
                         sum += c;
                         if k == 0 {
                             hit0 = hit;
@@ -515,4 +560,38 @@ fn jitter(i: u32, j: u32, k: u32) -> (f64, f64) {
     z ^= z >> 31;
     let unit = |x: u64| (x >> 11) as f64 / (1u64 << 53) as f64;
     (unit(z), unit(z.rotate_left(32)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::load::{Format, parse_scene};
+
+    /// Culling objects per tile by their image rectangles changes no pixel:
+    /// every pixel equals the camera ray tested against every object.
+    #[test]
+    fn tile_culling_changes_nothing() {
+        let desc = parse_scene(crate::bench::BENCH1_SCENE_NAME, crate::bench::BENCH1_SCENE, Format::Ron)
+            .expect("bench1 parses");
+        let scene = Scene::build(desc).expect("bench1 builds");
+        let (w, h) = (96, 72);
+        let camera = scene.camera.unwrap_or_default().resolve(&scene.framed_bounds(), w, h);
+        let tracer = Tracer::new(&scene, Shading::Whitted);
+        let frame = render(&tracer, &camera, 1, &|_| {});
+        let mut scratch = Scratch::default();
+        let mut counts = RayCounts::default();
+        let mut hits = 0;
+        for j in 0..h {
+            for i in 0..w {
+                let ray = camera.ray(f64::from(i) + 0.5, f64::from(j) + 0.5);
+                let (c, first) = tracer.camera_ray(&ray, &mut scratch, &mut counts);
+                assert_eq!(frame.color[(j * w + i) as usize], c, "pixel ({i}, {j})");
+                hits += usize::from(first.is_some());
+            }
+        }
+        // The scene's objects are in view, so culling had work to do.
+        let culled =
+            (0..scene.objects.len()).filter(|&k| camera.screen_bounds(&tracer.bounds[k]).is_some()).count();
+        assert!(culled >= 4 && hits > 0, "{culled} objects with image rectangles, {hits} hits");
+    }
 }
