@@ -37,9 +37,9 @@ pub const DEFAULT_SIZE: (u32, u32) = (640, 480);
 pub const DEFAULT_FOV: f64 = 40.0;
 /// The default camera looks along this direction (down and to the side), z up.
 const DEFAULT_VIEW: DVec3 = DVec3::new(-0.45, 1.0, -0.6);
-/// The default camera keeps the scene's bounding sphere this much inside
-/// the narrower field of view.
-const FRAME_MARGIN: f64 = 1.08;
+/// The default camera stands this much farther back than the distance at
+/// which the scene's bounds touch the image's edges.
+const FRAME_MARGIN: f64 = 1.12;
 
 impl Default for CameraSpec {
     fn default() -> Self {
@@ -70,13 +70,33 @@ impl CameraSpec {
                 (w, w * fh / fw)
             }
         };
-        let (center, radius) =
-            if bounds.is_empty() { (DVec3::ZERO, 1.0) } else { (bounds.center(), bounds.diagonal() / 2.0) };
+        let center = if bounds.is_empty() { DVec3::ZERO } else { bounds.center() };
         let look_at = self.look_at.unwrap_or(center);
         let eye = self.eye.unwrap_or_else(|| {
-            let half = half_w.min(half_h).atan();
-            let dist = FRAME_MARGIN * radius / half.sin();
-            look_at - DEFAULT_VIEW.normalize() * dist
+            // Back off along the default view until every corner of the
+            // bounds is inside the image: a corner at offset v from the
+            // point looked at needs distance |v·right| / half_w − v·fwd
+            // (and likewise up).
+            let fwd = DEFAULT_VIEW.normalize();
+            let right = fwd.cross(self.up).normalize();
+            let up = right.cross(fwd);
+            let mut dist: f64 = if bounds.is_empty() { 4.0 } else { 0.0 };
+            for k in 0..8 {
+                if bounds.is_empty() {
+                    break;
+                }
+                let c = DVec3::new(
+                    if k & 1 == 0 { bounds.min.x } else { bounds.max.x },
+                    if k & 2 == 0 { bounds.min.y } else { bounds.max.y },
+                    if k & 4 == 0 { bounds.min.z } else { bounds.max.z },
+                );
+                let v = c - look_at;
+                let need = (v.dot(right).abs() / half_w).max(v.dot(up).abs() / half_h) - v.dot(fwd);
+                dist = dist.max(need);
+            }
+            // Never inside the bounds.
+            let radius = if bounds.is_empty() { 1.0 } else { bounds.diagonal() / 2.0 };
+            look_at - fwd * (FRAME_MARGIN * dist).max(1.5 * radius)
         });
         let fwd = (look_at - eye).normalize();
         let right = fwd.cross(self.up).normalize();
