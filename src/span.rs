@@ -184,11 +184,24 @@ impl SpanList {
 
     /// Appends a span that starts at or after every span already held,
     /// fusing it with the last one when the gap is at most `eps`.
+    ///
+    /// Coincident ends (within `eps`) keep the extreme `t` but the surface
+    /// of the lower leaf index, so that which of two coincident faces is
+    /// reported does not flicker with rounding from ray to ray.
     fn push_raw(&mut self, s: Span, eps: f64) {
         if let Some(last) = self.spans.last_mut()
             && s.enter.t - last.exit.t <= eps
         {
-            if s.exit.t > last.exit.t {
+            if (s.enter.t - last.enter.t).abs() <= eps && s.enter.leaf < last.enter.leaf {
+                last.enter = Hit { t: last.enter.t.min(s.enter.t), ..s.enter };
+            }
+            if (s.exit.t - last.exit.t).abs() <= eps {
+                let t = last.exit.t.max(s.exit.t);
+                if s.exit.leaf < last.exit.leaf {
+                    last.exit = s.exit;
+                }
+                last.exit.t = t;
+            } else if s.exit.t > last.exit.t {
                 last.exit = s.exit;
             }
             return;
@@ -329,6 +342,22 @@ mod tests {
     fn touching_union_fuses() {
         let u = list(&[(0.0, 1.0)], 0).union(&list(&[(1.0 + 1e-12, 2.0)], 1), 1e-9);
         assert_eq!(ts(&u), vec![(0.0, 2.0)]);
+    }
+
+    #[test]
+    fn coincident_union_ends_report_the_lower_leaf() {
+        // Two faces in one plane, met at t values a rounding apart: the
+        // surface reported is the lower leaf's whichever is nearer, and the
+        // span keeps the outermost t.
+        for (d0, d1) in [(0.0, 1e-13), (1e-13, 0.0)] {
+            let mut u = list(&[(1.0 + d0, 2.0 + d1)], 3);
+            u.append_unsorted(&list(&[(1.0 + d1, 2.0 + d0)], 1));
+            u.regularize(1e-9);
+            let s = u.as_slice();
+            assert_eq!(s.len(), 1);
+            assert_eq!((s[0].enter.leaf, s[0].exit.leaf), (1, 1), "{d0} {d1}");
+            assert_eq!((s[0].enter.t, s[0].exit.t), (1.0, 2.0 + 1e-13));
+        }
     }
 
     #[test]

@@ -9,7 +9,7 @@ use crate::csg::{MaterialRef, Solid};
 use crate::error::{Error, SourcePos};
 use crate::model::{BoolOp, Model, ModelNode, NodeKind, Primitive, Rgba};
 use crate::render::camera::CameraSpec;
-use crate::render::texture::{Mapping, Texture};
+use crate::render::texture::{Mapping, Texture, srgb_to_linear};
 
 /// The most bounces a scene may ask for: deeper recursion is refused, so a
 /// scene cannot exhaust the stack.
@@ -268,7 +268,8 @@ impl Scene {
     }
 }
 
-/// Gives every coloured node without a material a material of its colour.
+/// Gives every coloured node without a material a material of its colour
+/// (converted from sRGB to linear).
 fn colors_to_materials(model: &mut Model, materials: &mut Vec<Material>) {
     let mut made: Vec<(Rgba, u32)> = Vec::new();
     for node in &mut model.nodes {
@@ -278,7 +279,8 @@ fn colors_to_materials(model: &mut Model, materials: &mut Vec<Material>) {
         } else {
             let id = materials.len() as u32;
             materials.push(Material {
-                color: DVec3::new(c[0], c[1], c[2]),
+                // OpenSCAD's colours are display (sRGB) values; shading is linear.
+                color: DVec3::new(srgb_to_linear(c[0]), srgb_to_linear(c[1]), srgb_to_linear(c[2])),
                 transmit: 1.0 - c[3],
                 phong: 0.3,
                 ..Material::default()

@@ -195,11 +195,21 @@ impl<'s> Tracer<'s> {
                     None
                 }
             });
-            if let Some((hit, entering)) = crossing
-                && hit.t < best_t
-            {
-                best_t = hit.t;
-                best = Some(SurfaceHit { object: k, hit, entering });
+            // Faces of two objects within the tolerance of each other are
+            // one face: the ray enters the next object there, so an entry
+            // beats an exit (glass standing on a floor shows the floor, and
+            // its refracted ray never starts inside the floor); otherwise
+            // the first object in the file wins, steadily from ray to ray.
+            if let Some((hit, entering)) = crossing {
+                let wins = match &best {
+                    None => true,
+                    Some(b) if (hit.t - b.hit.t).abs() <= self.offset => entering && !b.entering,
+                    Some(b) => hit.t < b.hit.t,
+                };
+                if wins {
+                    best = Some(SurfaceHit { object: k, hit, entering });
+                    best_t = hit.t + self.offset;
+                }
             }
         }
         best
