@@ -14,7 +14,8 @@ use crate::render::trace::{Effects, RayCounts, Shading, Tracer, render};
 use crate::scene::ron::MAX_IMAGE_SIDE;
 
 /// The most pixels an image may have: the frame buffers take about 64
-/// bytes per pixel, so this caps them near 4 GB.
+/// bytes per pixel, twice that while the tiles are gathered, so this caps
+/// them near 8 GB.
 pub const MAX_PIXELS: u64 = 64 << 20;
 /// The most samples per pixel.
 pub const MAX_SPP: u32 = 65_536;

@@ -42,7 +42,9 @@ impl Effects {
         let mut default_used = false;
         for o in &scene.objects {
             for leaf in o.solid.leaves() {
-                for r in [leaf.material.as_ref(), leaf.host_material.as_ref()] {
+                // Host materials show only when the scene asks for them.
+                let host = leaf.host_material.as_ref().filter(|_| scene.cut_faces == CutFaces::Host);
+                for r in [Some(leaf.material.as_ref()), host.map(Some)].into_iter().flatten() {
                     match r {
                         Some(r) if !seen[r.id as usize] => {
                             seen[r.id as usize] = true;
