@@ -34,20 +34,21 @@ pub fn srgb8(frame: &Frame) -> Vec<u8> {
     frame.color.iter().flat_map(|c| c.to_array().map(|x| steps.partition_point(|&s| s <= x) as u8)).collect()
 }
 
-/// Writes the colour image as a PNG.
+/// Writes the colour image as a PNG, under a temporary name until
+/// [`Staged::commit`].
 ///
 /// # Errors
 /// If the file cannot be written.
-pub fn write_color(frame: &Frame, path: &Path) -> Result<(), Error> {
-    write_png(path, frame.width, frame.height, png::ColorType::Rgb, png::BitDepth::Eight, &srgb8(frame), &[])
+pub fn stage_color(frame: &Frame, path: &Path) -> Result<Staged, Error> {
+    stage_png(path, frame.width, frame.height, png::ColorType::Rgb, png::BitDepth::Eight, &srgb8(frame), &[])
 }
 
-/// Writes the depth image (16-bit grey) and returns its range, or `None`
-/// when nothing was hit (the image is then all 65535).
+/// Writes the depth image (16-bit grey) under a temporary name, with its
+/// range, or `None` when nothing was hit (the image is then all 65535).
 ///
 /// # Errors
 /// If the file cannot be written.
-pub fn write_depth(frame: &Frame, path: &Path) -> Result<Option<DepthRange>, Error> {
+pub fn stage_depth(frame: &Frame, path: &Path) -> Result<(Staged, Option<DepthRange>), Error> {
     let hits = frame.first.iter().flatten().map(|h| h.distance);
     let range = hits.clone().fold(None, |r: Option<DepthRange>, d| {
         Some(r.map_or(DepthRange { near: d, far: d }, |r| DepthRange {
@@ -72,7 +73,7 @@ pub fn write_depth(frame: &Frame, path: &Path) -> Result<Option<DepthRange>, Err
         Some(r) => vec![("near", format!("{:e}", r.near)), ("far", format!("{:e}", r.far))],
         None => vec![],
     };
-    write_png(
+    let staged = stage_png(
         path,
         frame.width,
         frame.height,
@@ -81,15 +82,15 @@ pub fn write_depth(frame: &Frame, path: &Path) -> Result<Option<DepthRange>, Err
         &data,
         &text,
     )?;
-    Ok(range)
+    Ok((staged, range))
 }
 
-/// Writes the normal image: each first-hit outward normal `n` as the
-/// colour `(n + 1) / 2`; pixels that hit nothing are black.
+/// Writes the normal image under a temporary name: each first-hit outward
+/// normal `n` as the colour `(n + 1) / 2`; pixels that hit nothing are black.
 ///
 /// # Errors
 /// If the file cannot be written.
-pub fn write_normals(frame: &Frame, path: &Path) -> Result<(), Error> {
+pub fn stage_normals(frame: &Frame, path: &Path) -> Result<Staged, Error> {
     let data: Vec<u8> = frame
         .first
         .iter()
@@ -98,7 +99,7 @@ pub fn write_normals(frame: &Frame, path: &Path) -> Result<(), Error> {
             None => [0; 3],
         })
         .collect();
-    write_png(path, frame.width, frame.height, png::ColorType::Rgb, png::BitDepth::Eight, &data, &[])
+    stage_png(path, frame.width, frame.height, png::ColorType::Rgb, png::BitDepth::Eight, &data, &[])
 }
 
 #[cfg(test)]
@@ -133,7 +134,7 @@ mod tests {
     }
 }
 
-fn write_png(
+fn stage_png(
     path: &Path,
     w: u32,
     h: u32,
@@ -141,8 +142,8 @@ fn write_png(
     depth: png::BitDepth,
     data: &[u8],
     text: &[(&str, String)],
-) -> Result<(), Error> {
-    write_atomically(path, |out| {
+) -> Result<Staged, Error> {
+    stage(path, |out| {
         let mut enc = png::Encoder::new(out, w, h);
         enc.set_color(color);
         enc.set_depth(depth);
@@ -157,6 +158,65 @@ fn write_png(
     })
 }
 
+/// A file written under a temporary name beside its destination. It moves
+/// into place on [`Staged::commit`]; dropped uncommitted, it is removed.
+#[derive(Debug)]
+#[must_use = "a staged file is removed unless committed"]
+pub struct Staged {
+    tmp: PathBuf,
+    path: PathBuf,
+    committed: bool,
+}
+
+impl Staged {
+    /// Renames the file over its destination.
+    ///
+    /// # Errors
+    /// If the rename fails (the temporary file is then removed).
+    pub fn commit(mut self) -> Result<(), Error> {
+        std::fs::rename(&self.tmp, &self.path)
+            .map_err(|source| Error::Io { path: self.path.clone(), source })?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes a file through `fill` under a temporary name in the same folder
+/// as `path`; nothing at `path` changes until the result is committed. On
+/// failure the temporary file is removed.
+///
+/// # Errors
+/// If the file cannot be created or written.
+pub fn stage(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
+) -> Result<Staged, Error> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name =
+        path.file_name().ok_or_else(|| Error::Usage(format!("{}: not a file name", path.display())))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let staged = Staged { tmp: dir.join(tmp_name), path: path.to_owned(), committed: false };
+    let result = (|| {
+        let file = std::fs::File::create(&staged.tmp)?;
+        let mut out = std::io::BufWriter::new(file);
+        fill(&mut out)?;
+        out.flush()?;
+        out.into_inner().map_err(std::io::IntoInnerError::into_error)?.sync_all()
+    })();
+    // On failure `staged` drops here and removes the temporary file.
+    result.map(|()| staged).map_err(|source| Error::Io { path: path.to_owned(), source })
+}
+
 /// Writes a file through `fill` under a temporary name in the same folder,
 /// then renames it over `path`. On any failure the temporary file is
 /// removed and `path` is untouched.
@@ -167,24 +227,5 @@ pub fn write_atomically(
     path: &Path,
     fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), Error> {
-    let io = |source| Error::Io { path: path.to_owned(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name =
-        path.file_name().ok_or_else(|| Error::Usage(format!("{}: not a file name", path.display())))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp: PathBuf = dir.join(tmp_name);
-    let result = (|| {
-        let file = std::fs::File::create(&tmp)?;
-        let mut out = std::io::BufWriter::new(file);
-        fill(&mut out)?;
-        out.flush()?;
-        out.into_inner().map_err(std::io::IntoInnerError::into_error)?.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    stage(path, fill)?.commit()
 }

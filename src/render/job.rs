@@ -197,13 +197,22 @@ pub fn run(job: &Job, loader: impl FnOnce() -> Result<SceneDesc>) -> Result<Repo
     let frame = pool.install(|| render(&tracer, &camera, job.spp, &|n| bar.inc(n)));
     bar.finish_and_clear();
     let t3 = Instant::now();
-    film::write_color(&frame, &job.output)?;
+    // Every image is written before any replaces an existing file: a
+    // failure leaves all of them as they were.
+    let mut staged = vec![film::stage_color(&frame, &job.output)?];
     let depth = match &job.depth {
-        Some(p) => Some((p.clone(), film::write_depth(&frame, p)?)),
+        Some(p) => {
+            let (file, range) = film::stage_depth(&frame, p)?;
+            staged.push(file);
+            Some((p.clone(), range))
+        }
         None => None,
     };
     if let Some(p) = &job.normals {
-        film::write_normals(&frame, p)?;
+        staged.push(film::stage_normals(&frame, p)?);
+    }
+    for file in staged {
+        file.commit()?;
     }
     let t4 = Instant::now();
     let secs = |a: Instant, b: Instant| (b - a).as_secs_f64();

@@ -662,7 +662,20 @@ impl<'de> Deserialize<'de> for MaterialChecked {
 enum TextureDef {
     Checker { a: Color, b: Color },
     Stripes { a: Color, b: Color },
-    Image { file: String },
+    Image { file: ImageFile },
+}
+
+/// An image file named in a texture, read (relative to the scene's folder)
+/// as soon as its name is parsed, so that errors point at the name.
+#[derive(Debug)]
+struct ImageFile(ImageTexture);
+
+impl<'de> Deserialize<'de> for ImageFile {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let file = String::deserialize(d)?;
+        let path = CONTEXT.with_borrow(|c| c.base_dir.join(&file));
+        ImageTexture::load(&path).map(Self).map_err(de::Error::custom)
+    }
 }
 
 /// A texture; image files are read (relative to the scene's folder) as
@@ -675,10 +688,7 @@ impl<'de> Deserialize<'de> for TextureChecked {
         Ok(Self(match TextureDef::deserialize(d)? {
             TextureDef::Checker { a, b } => Texture::Checker { a: a.0, b: b.0 },
             TextureDef::Stripes { a, b } => Texture::Stripes { a: a.0, b: b.0 },
-            TextureDef::Image { file } => {
-                let path = CONTEXT.with_borrow(|c| c.base_dir.join(&file));
-                Texture::Image(ImageTexture::load(&path).map_err(de::Error::custom)?)
-            }
+            TextureDef::Image { file } => Texture::Image(file.0),
         }))
     }
 }
@@ -747,13 +757,46 @@ struct CameraDef {
     #[serde(default)]
     up: Option<V3>,
     #[serde(default)]
-    fov: Option<Ranged<0, 180, true>>,
+    fov: Option<FieldOfView>,
     #[serde(default)]
-    hfov: Option<Ranged<0, 180, true>>,
+    hfov: Option<FieldOfView>,
     #[serde(default)]
-    width: Option<u32>,
+    width: Option<ImageSide<true>>,
     #[serde(default)]
-    height: Option<u32>,
+    height: Option<ImageSide<false>>,
+}
+
+/// A field of view in degrees, above 0 and below 180, checked as parsed.
+#[derive(Clone, Copy, Debug)]
+struct FieldOfView(f64);
+
+impl<'de> Deserialize<'de> for FieldOfView {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let x = f64::deserialize(d)?;
+        if x > 0.0 && x < 180.0 {
+            Ok(Self(x))
+        } else {
+            Err(de::Error::custom(format!(
+                "the field of view must be above 0 and below 180 degrees, found {x}"
+            )))
+        }
+    }
+}
+
+/// An image side in pixels (`WIDTH`: the width, else the height), 1 to
+/// [`MAX_IMAGE_SIDE`], checked as parsed.
+#[derive(Clone, Copy, Debug)]
+struct ImageSide<const WIDTH: bool>(u32);
+
+impl<'de, const WIDTH: bool> Deserialize<'de> for ImageSide<WIDTH> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let n = u64::deserialize(d)?;
+        let what = if WIDTH { "width" } else { "height" };
+        match u32::try_from(n) {
+            Ok(s) if (1..=MAX_IMAGE_SIDE).contains(&s) => Ok(Self(s)),
+            _ => Err(de::Error::custom(format!("the image {what} must be 1 to {MAX_IMAGE_SIDE}, found {n}"))),
+        }
+    }
 }
 
 #[derive(Debug)]
@@ -770,22 +813,12 @@ impl<'de> Deserialize<'de> for CameraChecked {
             (Some(_), Some(_)) => {
                 return Err(de::Error::custom("give the vertical `fov` or the horizontal `hfov`, not both"));
             }
-            (Some(f), None) | (None, Some(f)) if f.0 <= 0.0 => {
-                return Err(de::Error::custom(format!("the field of view must be above 0, found {}", f.0)));
-            }
             (_, Some(h)) => Fov::Horizontal(h.0),
             (Some(v), None) => Fov::Vertical(v.0),
             (None, None) => Fov::Vertical(DEFAULT_FOV),
         };
-        let side = |s: Option<u32>, dflt: u32, what: &str| match s {
-            None => Ok(dflt),
-            Some(s) if (1..=MAX_IMAGE_SIDE).contains(&s) => Ok(s),
-            Some(s) => {
-                Err(de::Error::custom(format!("the image {what} must be 1 to {MAX_IMAGE_SIDE}, found {s}")))
-            }
-        };
         let (width, height) =
-            (side(c.width, DEFAULT_SIZE.0, "width")?, side(c.height, DEFAULT_SIZE.1, "height")?);
+            (c.width.map_or(DEFAULT_SIZE.0, |s| s.0), c.height.map_or(DEFAULT_SIZE.1, |s| s.0));
         if let (Some(e), Some(l)) = (eye, look_at) {
             let view = l - e;
             if view.length() == 0.0 {

@@ -1,0 +1,67 @@
+//! Helpers shared by the renderer's tests (`tests/render.rs` and
+//! `tests/render_cli.rs`): a temporary directory and PNG readers.
+
+// Each test crate uses a different subset of these helpers.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+/// A fresh directory for one test, removed when the test ends.
+pub struct Dir(pub PathBuf);
+
+impl Dir {
+    /// A new empty directory named after the test crate and `test`.
+    #[must_use]
+    pub fn new(krate: &str, test: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("raycsg-{krate}-{}-{test}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("create the test directory");
+        Self(dir)
+    }
+
+    /// The path of `name` in the directory.
+    #[must_use]
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+
+    /// Writes `name` in the directory; returns `name` (commands run there).
+    pub fn write(&self, name: &str, text: &str) -> String {
+        std::fs::write(self.path(name), text).expect("write a test file");
+        name.to_owned()
+    }
+
+    /// The names of the directory's entries, sorted.
+    #[must_use]
+    pub fn entries(&self) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(&self.0)
+            .expect("list the test directory")
+            .map(|e| e.expect("a directory entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// An 8-bit RGB PNG, decoded.
+#[track_caller]
+#[must_use]
+pub fn read_rgb8(path: &Path) -> image::RgbImage {
+    let img = image::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(img.color(), image::ColorType::Rgb8, "{}: not 8-bit RGB", path.display());
+    img.into_rgb8()
+}
+
+/// The sRGB encoding inverted: an 8-bit channel to linear, from the
+/// standard's definition (IEC 61966-2-1).
+#[must_use]
+pub fn srgb8_to_linear(v: u8) -> f64 {
+    let c = f64::from(v) / 255.0;
+    if c <= 0.040_45 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+}
