@@ -201,6 +201,27 @@ mod tests {
     }
 
     #[test]
+    fn jpeg_and_png_images_load_as_linear() {
+        let dir = std::env::temp_dir().join(format!("raycsg-texture-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        // sRGB 188 is linear 0.5 (to 3 digits); 8×8 of one colour survives JPEG.
+        let img = image::RgbImage::from_pixel(8, 8, image::Rgb([188, 188, 188]));
+        for name in ["grey.png", "grey.jpg"] {
+            let path = dir.join(name);
+            img.save(&path).expect("encode");
+            let tex = ImageTexture::load(&path).expect("decode");
+            let c = tex.sample(DVec2::new(0.3, 0.6));
+            let want = srgb_to_linear(188.0 / 255.0);
+            assert!((c - DVec3::splat(want)).abs().max_element() < 0.01, "{name}: {c} vs {want}");
+        }
+        let garbage = dir.join("garbage.png");
+        std::fs::write(&garbage, b"not an image").expect("write");
+        let err = ImageTexture::load(&garbage).expect_err("garbage is refused");
+        assert!(err.contains("garbage.png"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn checker_alternates() {
         let t = Texture::Checker { a: DVec3::ZERO, b: DVec3::ONE };
         assert_eq!(t.color(DVec2::new(0.5, 0.5)), DVec3::ZERO);
