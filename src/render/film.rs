@@ -26,12 +26,42 @@ pub struct DepthRange {
 /// The colour image as 8-bit sRGB, rows from the top.
 #[must_use]
 pub fn srgb8(frame: &Frame) -> Vec<u8> {
-    // The linear values where the 8-bit code steps up: code k+1 starts at
-    // the linear value of (k + ½)/255, so counting the thresholds below x
-    // is exactly round(255 · sRGB(x)), without a `powf` per channel.
-    static STEPS: std::sync::OnceLock<[f64; 255]> = std::sync::OnceLock::new();
-    let steps = STEPS.get_or_init(|| std::array::from_fn(|k| srgb_to_linear((k as f64 + 0.5) / 255.0)));
-    frame.color.iter().flat_map(|c| c.to_array().map(|x| steps.partition_point(|&s| s <= x) as u8)).collect()
+    frame.color.iter().flat_map(|c| c.to_array().map(srgb_code)).collect()
+}
+
+/// Buckets of the linear range `[0, 1]` in the table that starts the code search.
+const SRGB_BUCKETS: usize = 4096;
+
+/// `round(255 · sRGB(x))` for linear `x`, clamped to `[0, 255]`, without a
+/// `powf`: code k+1 starts at the linear value of (k + ½)/255, so the code
+/// is the number of those thresholds at or below `x`. A table over 4096
+/// buckets gives the code at each bucket's start; at most one threshold
+/// falls inside a bucket (the curve's steepest slope is 12.92 · 255 / 4096
+/// < 1 code per bucket), so one more comparison finishes it.
+fn srgb_code(x: f64) -> u8 {
+    struct Tables {
+        steps: [f64; 255],
+        start: Vec<u8>,
+    }
+    static TABLES: std::sync::OnceLock<Tables> = std::sync::OnceLock::new();
+    let t = TABLES.get_or_init(|| {
+        let steps: [f64; 255] = std::array::from_fn(|k| srgb_to_linear((k as f64 + 0.5) / 255.0));
+        let start = (0..SRGB_BUCKETS)
+            .map(|i| steps.partition_point(|&s| s <= i as f64 / SRGB_BUCKETS as f64) as u8)
+            .collect();
+        Tables { steps, start }
+    });
+    if !(x > 0.0) {
+        return 0;
+    }
+    if x >= 1.0 {
+        return 255;
+    }
+    let mut k = t.start[(x * SRGB_BUCKETS as f64) as usize] as usize;
+    while k < 255 && t.steps[k] <= x {
+        k += 1;
+    }
+    k as u8
 }
 
 /// Writes the colour image as a PNG, under a temporary name until
