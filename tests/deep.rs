@@ -313,3 +313,40 @@ fn scad_intersection_nested_100000_deep() {
     assert_segments(&segments(&s, DVec3::new(-10.0, 0.0, 0.0), DVec3::X), &[(8.0, 12.0)]);
     assert_classes(&s, &[([0.0, 0.0, 1.9], Class::In), ([0.0, 2.05, 0.0], Class::Out)]);
 }
+
+/// A whole scene whose object nests 99 999 unions around one ball with a
+/// material (100 000 nodes, the reader's cap): it loads (both passes of the
+/// scene reader), compiles and renders; the ball fills the image centre.
+#[test]
+fn ron_scene_with_an_object_100000_deep_renders() {
+    use raycsg::load::parse_scene;
+    use raycsg::render::scene::Scene;
+    use raycsg::render::trace::{RayCounts, Shading, Tracer};
+    const DEPTH: usize = 100_000;
+    let mut text = String::from(
+        "Scene(camera: Camera(eye: (0, -5, 0), look_at: (0, 0, 0), fov: 30, width: 8, height: 8),\n\
+         materials: {\"m\": Material(color: (1, 0, 0), ambient: 1, diffuse: 0)},\nobjects: [\n",
+    );
+    for _ in 1..DEPTH {
+        text.push_str("Union(children: [");
+    }
+    text.push_str("Sphere(r: 1, material: \"m\")");
+    for _ in 1..DEPTH {
+        text.push_str("])");
+    }
+    text.push_str("])\n");
+    let desc = parse_scene("deep-scene.ron", &text, Format::Ron).unwrap_or_else(|e| panic!("{e}"));
+    let scene = Scene::build(desc).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(scene.objects[0].solid.model_depth(), DEPTH);
+    let tracer = Tracer::new(&scene, Shading::Whitted);
+    let ray = Ray::new(DVec3::new(0.0, -5.0, 0.0), DVec3::Y);
+    let (color, first) = tracer.camera_ray(&ray, &mut Default::default(), &mut RayCounts::default());
+    // Ambient 1 under the default ambient light (1, 1, 1): exactly the material's red.
+    assert_eq!(color, DVec3::new(1.0, 0.0, 0.0));
+    assert!((first.expect("the ball is hit").distance - 4.0).abs() < 1e-12);
+    // One node more is refused with the cap in the message, not a crash.
+    let deeper =
+        text.replacen("objects: [\n", "objects: [\nUnion(children: [", 1).replacen("])\n", "])])\n", 1);
+    let err = parse_scene("deeper.ron", &deeper, Format::Ron).expect_err("over the cap");
+    assert!(err.to_string().contains("deeper than 100000 levels"), "{err}");
+}

@@ -44,6 +44,10 @@ pub const MAX_DEPTH: usize = 100_000;
 /// struct, the `children` list, the element): its limit is this many per node.
 const STEPS_PER_NODE: usize = 6;
 
+/// The recursion steps a scene adds above its objects (the `Scene`
+/// variant, its struct, the `objects` list), with room to spare.
+const SCENE_STEPS: usize = 8;
+
 /// A vector written as `(x, y, z)`, `[x, y, z]`, or (where allowed) one number.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum V3 {
@@ -376,7 +380,7 @@ enum RawNode {
 /// found them.
 pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
     let opts = ron::Options::default()
-        .with_recursion_limit(STEPS_PER_NODE * MAX_DEPTH)
+        .with_recursion_limit(STEPS_PER_NODE * MAX_DEPTH + SCENE_STEPS)
         .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
         .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     let located = |e: ron::error::SpannedError| {
@@ -389,7 +393,13 @@ pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
     };
     // First pass: the names of the scene's materials and textures, so that
     // references can be checked (with their position) in any order.
-    let names = match opts.from_str::<NamesFile>(text) {
+    // It reads the objects as `IgnoredAny`, which takes more recursion steps
+    // per level than the typed reader (but less stack), so its cap is doubled.
+    let names = match opts
+        .clone()
+        .with_recursion_limit(2 * (STEPS_PER_NODE * MAX_DEPTH + SCENE_STEPS))
+        .from_str::<NamesFile>(text)
+    {
         Ok(NamesFile::Scene(n)) => n,
         Err(e) if matches!(e.code, ron::Error::NoSuchEnumVariant { .. }) => Names::default(),
         Err(e) => return Err(located(e)),
