@@ -501,6 +501,15 @@ impl Solid {
     pub fn spans_with(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> SpanList {
         let Some(root) = self.root else { return SpanList::new() };
         let eps = self.tol.for_ray(ray.origin);
+        // A lone primitive needs no frames.
+        if let Kind::Leaf(l) = self.nodes[root as usize].kind {
+            return match self.nodes[root as usize].bounds.clip(ray, lo, hi) {
+                Some((lo, hi)) => self.leaves[l as usize]
+                    .span(l, ray, lo, hi, eps)
+                    .map_or_else(SpanList::new, |s| SpanList::single(s, eps)),
+                None => SpanList::new(),
+            };
+        }
         scratch.stack.clear();
         scratch.cands.clear();
         // `value` carries a finished node's spans up to its parent frame.

@@ -145,7 +145,17 @@ pub struct Tracer<'s> {
     offset: f64,
     /// Each object's bounds.
     bounds: Vec<Aabb>,
+    /// Per light, per object: the cone (unit axis from the light, cosine of
+    /// its half-angle) that holds the object as seen from a point light;
+    /// `None` for directional lights and objects around the light.
+    cones: Vec<Vec<Option<(DVec3, f64)>>>,
+    /// Per object: it is one primitive (so convex).
+    lone: Vec<bool>,
 }
+
+/// Slack on the cone test's cosine, far above the rounding of unit vectors
+/// (10⁻¹⁶) and far below any angle an object subtends.
+const CONE_SLACK: f64 = 1e-9;
 
 impl<'s> Tracer<'s> {
     /// A tracer for `scene`, with the effects it calls for.
@@ -155,8 +165,26 @@ impl<'s> Tracer<'s> {
             Shading::Whitted => Effects::of(scene),
             Shading::Headlight => Effects { textures: Effects::of(scene).textures, ..Effects::default() },
         };
-        let bounds = scene.objects.iter().map(|o| o.solid.bounds()).collect();
-        Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds }
+        let bounds: Vec<Aabb> = scene.objects.iter().map(|o| o.solid.bounds()).collect();
+        let cones = scene
+            .lights
+            .iter()
+            .map(|light| {
+                bounds
+                    .iter()
+                    .map(|b| match light.kind {
+                        LightKind::Point { position } if !b.is_empty() => {
+                            let v = b.center() - position;
+                            let (dist, radius) = (v.length(), b.diagonal() / 2.0);
+                            (dist > radius).then(|| (v / dist, (1.0 - (radius / dist).powi(2)).sqrt()))
+                        }
+                        _ => None,
+                    })
+                    .collect()
+            })
+            .collect();
+        let lone = scene.objects.iter().map(|o| o.solid.primitive_count() == 1).collect();
+        Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds, cones, lone }
     }
 
     /// The effects enabled.
@@ -183,7 +211,9 @@ impl<'s> Tracer<'s> {
         for k in candidates {
             let (k, o) = (k as usize, &self.scene.objects[k as usize]);
             // The box test first: most objects are missed, and it is far
-            // cheaper than setting up a classification.
+            // cheaper than setting up a classification. (Visiting objects
+            // in the order of their boxes along the ray was measured: the
+            // sort costs more than it saves.)
             if self.bounds[k].clip(ray, 0.0, best_t).is_none() {
                 continue;
             }
@@ -205,7 +235,9 @@ impl<'s> Tracer<'s> {
             if let Some((hit, entering)) = crossing {
                 let wins = match &best {
                     None => true,
-                    Some(b) if (hit.t - b.hit.t).abs() <= self.offset => entering && !b.entering,
+                    Some(b) if (hit.t - b.hit.t).abs() <= self.offset => {
+                        (entering && !b.entering) || (entering == b.entering && k < b.object)
+                    }
                     Some(b) => hit.t < b.hit.t,
                 };
                 if wins {
@@ -279,14 +311,37 @@ impl<'s> Tracer<'s> {
         SECONDARY_OFFSET_TOLS * self.offset.max(COORD_ULPS * f64::EPSILON * p.abs().max_element())
     }
 
-    /// The light reaching `p` along `dir` from `dist` away: an any-hit query
-    /// that stops at the first opaque blocker; transmitting blockers pass
-    /// their `transmit` share (without bending the shadow ray).
-    fn shadow(&self, p: DVec3, dir: DVec3, dist: f64, scratch: &mut Scratch, counts: &mut RayCounts) -> f64 {
+    /// The light reaching `p` along `dir` from light `light`, `dist` away:
+    /// an any-hit query that stops at the first opaque blocker; transmitting
+    /// blockers pass their `transmit` share (without bending the shadow
+    /// ray). `leaving` is an object the ray leaves from outside and cannot
+    /// meet again (a lone convex primitive).
+    #[allow(clippy::too_many_arguments)]
+    fn shadow(
+        &self,
+        p: DVec3,
+        dir: DVec3,
+        dist: f64,
+        light: usize,
+        leaving: Option<usize>,
+        scratch: &mut Scratch,
+        counts: &mut RayCounts,
+    ) -> f64 {
         counts.shadow += 1;
         let ray = Ray::new(p, dir);
         let mut pass = 1.0;
+        let cones = &self.cones[light];
         for (k, o) in self.scene.objects.iter().enumerate() {
+            if leaving == Some(k) {
+                continue;
+            }
+            // Seen from a point light, an object fills at most the cone
+            // around its bounding sphere: a dot product rules most out.
+            if let Some((axis, cos)) = cones[k]
+                && -dir.dot(axis) < cos - CONE_SLACK
+            {
+                continue;
+            }
             if self.bounds[k].clip(&ray, 0.0, dist).is_none() {
                 continue;
             }
@@ -363,7 +418,9 @@ impl<'s> Tracer<'s> {
         let opacity = 1.0 - mat.transmit;
         let mut color = scene.ambient * base * (mat.ambient * opacity);
         let mirror = reflect(ray.dir, nf);
-        for light in &scene.lights {
+        // A ray leaving a lone convex primitive from outside cannot meet it again.
+        let leaving = (sh.entering && self.lone[sh.object]).then_some(sh.object);
+        for (li, light) in scene.lights.iter().enumerate() {
             let (l, dist) = match light.kind {
                 LightKind::Point { position } => {
                     let d = position - p;
@@ -377,7 +434,7 @@ impl<'s> Tracer<'s> {
                 continue;
             }
             let pass = if self.effects.shadows && light.shadows {
-                self.shadow(outside, l, dist - off, scratch, counts)
+                self.shadow(outside, l, dist - off, li, leaving, scratch, counts)
             } else {
                 1.0
             };
