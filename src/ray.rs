@@ -40,6 +40,17 @@ impl Ray {
         Some(Self { origin, dir, inv_dir: dir.recip() })
     }
 
+    /// A ray along `dir`, which must already be of unit length (to rounding):
+    /// the directions of secondary rays, built from unit vectors, skip the
+    /// normalization. Checked in debug builds.
+    #[must_use]
+    #[inline]
+    pub fn from_unit(origin: DVec3, dir: DVec3) -> Self {
+        debug_assert!(origin.is_finite() && (dir.length_squared() - 1.0).abs() < 1e-9, "{origin} {dir}");
+        let dir = dir + DVec3::ZERO;
+        Self { origin, dir, inv_dir: dir.recip() }
+    }
+
     /// The point at parameter `t`.
     #[must_use]
     #[inline]

@@ -328,7 +328,7 @@ impl<'s> Tracer<'s> {
         counts: &mut RayCounts,
     ) -> f64 {
         counts.shadow += 1;
-        let ray = Ray::new(p, dir);
+        let ray = Ray::from_unit(p, dir);
         let mut pass = 1.0;
         let cones = &self.cones[light];
         for (k, o) in self.scene.objects.iter().enumerate() {
@@ -471,7 +471,7 @@ impl<'s> Tracer<'s> {
                     let kt = mat.transmit * (1.0 - f);
                     if kt * weight > MIN_WEIGHT {
                         counts.refraction += 1;
-                        let r = Ray::new(p - nf * off, t);
+                        let r = Ray::from_unit(p - nf * off, t);
                         color += self.trace(&r, depth + 1, weight * kt, scratch, counts) * kt;
                     }
                 }
@@ -479,7 +479,7 @@ impl<'s> Tracer<'s> {
         }
         if kr * weight > MIN_WEIGHT {
             counts.reflection += 1;
-            let r = Ray::new(outside, mirror);
+            let r = Ray::from_unit(outside, mirror);
             color += self.trace(&r, depth + 1, weight * kr, scratch, counts) * kr;
         }
         color
