@@ -538,6 +538,10 @@ pub struct Frame {
     pub seconds: f64,
 }
 
+/// A rendered tile: its corner, its pixels' colours and first hits (rows
+/// of the tile, top first) and its ray counts.
+type TileResult = (u32, u32, Vec<DVec3>, Vec<Option<FirstHit>>, RayCounts);
+
 /// Edge of the square tiles rendered in parallel.
 const TILE: u32 = 16;
 
@@ -555,7 +559,7 @@ pub fn render(tracer: &Tracer, camera: &Camera, spp: u32, progress: &(dyn Fn(u64
     // Each object's image rectangle: a tile's camera rays need only test
     // the objects whose rectangle meets the tile.
     let rects: Vec<Option<[f64; 4]>> = tracer.bounds.iter().map(|b| camera.screen_bounds(b)).collect();
-    let done: Vec<(u32, u32, Vec<DVec3>, Vec<Option<FirstHit>>, RayCounts)> = tiles
+    let done: Vec<TileResult> = tiles
         .par_iter()
         .map_init(Scratch::default, |scratch, &(x0, y0)| {
             let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
