@@ -199,14 +199,14 @@ pub fn render_scene(
     threads: usize,
     runs: u32,
 ) -> BenchResult {
-    use crate::render::trace::{Shading, Tracer, render};
+    use crate::render::trace::{Shading, Tracer, render_with};
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
     let camera = scene.camera.unwrap_or_default().resolve(&scene.framed_bounds(), w, h);
     let tracer = Tracer::new(scene, Shading::Whitted);
     let mut best = f64::INFINITY;
     let mut shadow = 0;
     for _ in 0..runs.max(1) {
-        let frame = pool.install(|| render(&tracer, &camera, 1, &|_| {}));
+        let frame = pool.install(|| render_with(&tracer, &camera, 1, false, &|_| {}));
         best = best.min(frame.seconds);
         shadow = frame.counts.shadow;
     }

@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use crate::error::{Error, Result};
 use crate::render::film::{self, DepthRange};
 use crate::render::scene::{Scene, SceneDesc};
-use crate::render::trace::{Effects, RayCounts, Shading, Tracer, render};
+use crate::render::trace::{Effects, RayCounts, Shading, Tracer, render_with};
 use crate::scene::ron::MAX_IMAGE_SIDE;
 
 /// The most pixels an image may have: the frame buffers take about 64
@@ -194,7 +194,8 @@ pub fn run(job: &Job, loader: impl FnOnce() -> Result<SceneDesc>) -> Result<Repo
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let frame = pool.install(|| render(&tracer, &camera, job.spp, &|n| bar.inc(n)));
+    let keep_first = job.depth.is_some() || job.normals.is_some();
+    let frame = pool.install(|| render_with(&tracer, &camera, job.spp, keep_first, &|n| bar.inc(n)));
     bar.finish_and_clear();
     let t3 = Instant::now();
     // Every image is written before any replaces an existing file: a

@@ -530,7 +530,8 @@ pub struct Frame {
     pub height: u32,
     /// Linear RGB, rows from the top.
     pub color: Vec<DVec3>,
-    /// First-hit distance of each pixel's first sample (its centre at 1 spp).
+    /// What each pixel's first sample (its centre at 1 spp) hit first;
+    /// empty when the render did not keep it.
     pub first: Vec<Option<FirstHit>>,
     /// Rays by kind.
     pub counts: RayCounts,
@@ -538,43 +539,104 @@ pub struct Frame {
     pub seconds: f64,
 }
 
-/// A rendered tile: its corner, its pixels' colours and first hits (rows
-/// of the tile, top first) and its ray counts.
-type TileResult = (u32, u32, Vec<DVec3>, Vec<Option<FirstHit>>, RayCounts);
-
 /// Edge of the square tiles rendered in parallel.
 const TILE: u32 = 16;
 
 /// Renders `w × h` pixels through `camera` with `spp` stratified samples
-/// per pixel, in parallel over tiles; `progress` is told as tiles complete.
+/// per pixel, in parallel over bands of tiles; `progress` is told as tiles
+/// complete. Keeps every pixel's first hit (see [`render_with`]).
 #[must_use]
 pub fn render(tracer: &Tracer, camera: &Camera, spp: u32, progress: &(dyn Fn(u64) + Sync)) -> Frame {
+    render_with(tracer, camera, spp, true, progress)
+}
+
+/// As [`render`]; `keep_first` says whether to keep each pixel's first hit
+/// (for the depth and normal images): without it, [`Frame::first`] is empty.
+///
+/// Workers take bands one tile high and write straight into the frame;
+/// within a band, each tile's camera rays test only the objects whose image
+/// rectangle meets the tile.
+#[must_use]
+pub fn render_with(
+    tracer: &Tracer,
+    camera: &Camera,
+    spp: u32,
+    keep_first: bool,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Frame {
     let (w, h) = (camera.width, camera.height);
     let start = Instant::now();
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
-        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
-        .collect();
-    let nx = f64::from(spp).sqrt().ceil() as u32;
-    let ny = spp.div_ceil(nx);
-    // Each object's image rectangle: a tile's camera rays need only test
-    // the objects whose rectangle meets the tile.
-    let rects: Vec<Option<[f64; 4]>> = tracer.bounds.iter().map(|b| camera.screen_bounds(b)).collect();
-    let done: Vec<TileResult> = tiles
-        .par_iter()
-        .map_init(Scratch::default, |scratch, &(x0, y0)| {
-            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+    let n = w as usize * h as usize;
+    let mut color = vec![DVec3::ZERO; n];
+    let mut first: Vec<Option<FirstHit>> = if keep_first { vec![None; n] } else { Vec::new() };
+    let band = TILE as usize * w as usize;
+    let job = Band {
+        tracer,
+        camera,
+        spp,
+        // Each object's image rectangle.
+        rects: tracer.bounds.iter().map(|b| camera.screen_bounds(b)).collect(),
+        progress,
+    };
+    let counts = if keep_first {
+        color
+            .par_chunks_mut(band)
+            .zip(first.par_chunks_mut(band))
+            .enumerate()
+            .map_init(Scratch::default, |scratch, (b, (c, f))| {
+                job.render(b as u32 * TILE, c, Some(f), scratch)
+            })
+            .reduce(RayCounts::default, add_counts)
+    } else {
+        color
+            .par_chunks_mut(band)
+            .enumerate()
+            .map_init(Scratch::default, |scratch, (b, c)| job.render(b as u32 * TILE, c, None, scratch))
+            .reduce(RayCounts::default, add_counts)
+    };
+    Frame { width: w, height: h, color, first, counts, seconds: start.elapsed().as_secs_f64() }
+}
+
+fn add_counts(mut a: RayCounts, b: RayCounts) -> RayCounts {
+    a += b;
+    a
+}
+
+/// What every band of a render shares.
+struct Band<'a, 's> {
+    tracer: &'a Tracer<'s>,
+    camera: &'a Camera,
+    spp: u32,
+    rects: Vec<Option<[f64; 4]>>,
+    progress: &'a (dyn Fn(u64) + Sync),
+}
+
+impl Band<'_, '_> {
+    /// Renders the rows from `y0` (one band, `color.len() / width` rows)
+    /// into `color` and, if given, `first`.
+    fn render(
+        &self,
+        y0: u32,
+        color: &mut [DVec3],
+        mut first: Option<&mut [Option<FirstHit>]>,
+        scratch: &mut Scratch,
+    ) -> RayCounts {
+        let (w, spp) = (self.camera.width, self.spp);
+        let y1 = y0 + (color.len() / w as usize) as u32;
+        let nx = f64::from(spp).sqrt().ceil() as u32;
+        let ny = spp.div_ceil(nx);
+        let mut counts = RayCounts::default();
+        let mut candidates: Vec<u32> = Vec::with_capacity(self.rects.len());
+        for x0 in (0..w).step_by(TILE as usize) {
+            let x1 = (x0 + TILE).min(w);
             // One pixel of slack on every side covers rounding in the projection.
             let (fx0, fx1, fy0, fy1) =
                 (f64::from(x0) - 1.0, f64::from(x1) + 1.0, f64::from(y0) - 1.0, f64::from(y1) + 1.0);
-            let candidates: Vec<u32> = (0..rects.len() as u32)
-                .filter(|&k| match rects[k as usize] {
-                    None => true,
-                    Some([a, b, c, d]) => a <= fx1 && b >= fx0 && c <= fy1 && d >= fy0,
-                })
-                .collect();
-            let mut counts = RayCounts::default();
-            let mut color = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-            let mut first = Vec::with_capacity(color.capacity());
+            candidates.clear();
+            candidates.extend((0..self.rects.len() as u32).filter(|&k| match self.rects[k as usize] {
+                None => true,
+                Some([a, b, c, d]) => a <= fx1 && b >= fx0 && c <= fy1 && d >= fy0,
+            }));
             for j in y0..y1 {
                 for i in x0..x1 {
                     let mut sum = DVec3::ZERO;
@@ -587,41 +649,29 @@ pub fn render(tracer: &Tracer, camera: &Camera, spp: u32, progress: &(dyn Fn(u64
                             let (a, b) = jitter(i, j, k);
                             ((f64::from(sx) + a) / f64::from(nx), (f64::from(sy) + b) / f64::from(ny))
                         };
-                        let ray = camera.ray(f64::from(i) + dx, f64::from(j) + dy);
-                        let (c, hit) =
-                            tracer.camera_ray_among(&ray, candidates.iter().copied(), scratch, &mut counts);
+                        let ray = self.camera.ray(f64::from(i) + dx, f64::from(j) + dy);
+                        let (c, hit) = self.tracer.camera_ray_among(
+                            &ray,
+                            candidates.iter().copied(),
+                            scratch,
+                            &mut counts,
+                        );
                         sum += c;
                         if k == 0 {
                             hit0 = hit;
                         }
                     }
-                    color.push(sum / f64::from(spp));
-                    first.push(hit0);
+                    let at = (j - y0) as usize * w as usize + i as usize;
+                    color[at] = sum / f64::from(spp);
+                    if let Some(f) = first.as_deref_mut() {
+                        f[at] = hit0;
+                    }
                 }
             }
-            progress(1);
-            (x0, y0, color, first, counts)
-        })
-        .collect();
-    let mut frame = Frame {
-        width: w,
-        height: h,
-        color: vec![DVec3::ZERO; (w * h) as usize],
-        first: vec![None; (w * h) as usize],
-        counts: RayCounts::default(),
-        seconds: 0.0,
-    };
-    for (x0, y0, color, first, counts) in done {
-        let tw = (x0 + TILE).min(w) - x0;
-        for (k, (c, f)) in color.into_iter().zip(first).enumerate() {
-            let (i, j) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
-            frame.color[(j * w + i) as usize] = c;
-            frame.first[(j * w + i) as usize] = f;
+            (self.progress)(1);
         }
-        frame.counts += counts;
+        counts
     }
-    frame.seconds = start.elapsed().as_secs_f64();
-    frame
 }
 
 /// Two reproducible numbers in `[0, 1)` for sample `k` of pixel `(i, j)`
