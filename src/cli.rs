@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use crate::bench::{self, BenchCamera};
 use crate::csg::Solid;
 use crate::error::{Error, Result, SourcePos};
-use crate::load::{Format, load_scene, load_solid, parse_model, parse_scene};
+use crate::load::{Format, load_model, load_scene, load_solid, parse_model, parse_scene};
 use crate::query::Segment;
 use crate::ray::Ray;
 use crate::render::job::{self, Job, MAX_SPP};
@@ -119,6 +119,22 @@ pub enum Command {
         /// Render again whenever the file changes (until interrupted).
         #[arg(long)]
         watch: bool,
+    },
+    /// Write a model as OpenSCAD source (the CSG subset raycsg reads back exactly).
+    ExportScad {
+        /// A .ron, .scad or .csg model or scene (a scene's objects are united).
+        model: PathBuf,
+        /// The .scad file to write (default: standard output).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// Write a scene as POV-Ray 3.7 SDL, to render it side by side with POV-Ray.
+    ExportPov {
+        /// A .ron scene, or a .ron, .scad or .csg model.
+        scene: PathBuf,
+        /// The .pov file to write (default: standard output).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
     },
     /// Rays per second of ray classification on the reference workloads.
     Bench {
@@ -245,9 +261,23 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             };
             preview(&job, &model, watch, out)
         }
+        Some(Command::ExportScad { model, output }) => {
+            write_text(output.as_deref(), &crate::export::scad::to_scad(&load_model(&model)?), out)
+        }
+        Some(Command::ExportPov { scene, output }) => {
+            write_text(output.as_deref(), &crate::export::pov::to_pov(&load_scene(&scene)?)?, out)
+        }
         Some(Command::Bench { width, height, runs, model }) => {
             run_bench(width, height, runs, model.as_deref(), out)
         }
+    }
+}
+
+/// Writes `text` to `path` (atomically) or, without one, to `out`.
+fn write_text(path: Option<&Path>, text: &str, out: &mut dyn Write) -> Result<()> {
+    match path {
+        Some(p) => crate::render::film::write_atomically(p, |w| w.write_all(text.as_bytes())),
+        None => out.write_all(text.as_bytes()).map_err(stdout_err),
     }
 }
 

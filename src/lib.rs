@@ -46,6 +46,7 @@ pub mod bench;
 pub mod cli;
 pub mod csg;
 pub mod error;
+pub mod export;
 pub mod fuzzing;
 pub mod integrate;
 pub mod load;
