@@ -522,25 +522,27 @@ fn resolve<E: de::Error>(name: &str, what: &str, names: &[String]) -> Result<u32
     }
 }
 
-/// `material: "name"` on a node.
+/// A reference by name, resolved to its index as it is parsed: to a
+/// material (`MATERIAL`, `material: "name"` on a node) or to a texture
+/// (`texture: "name"` in a material).
 #[derive(Clone, Copy, Debug)]
-struct MaterialName(u32);
+struct NameRef<const MATERIAL: bool>(u32);
 
-impl<'de> Deserialize<'de> for MaterialName {
+type MaterialName = NameRef<true>;
+type TextureName = NameRef<false>;
+
+impl<'de, const MATERIAL: bool> Deserialize<'de> for NameRef<MATERIAL> {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         let name = String::deserialize(d)?;
-        CONTEXT.with_borrow(|c| resolve(&name, "material", &c.materials)).map(Self)
-    }
-}
-
-/// `texture: "name"` in a material.
-#[derive(Clone, Copy, Debug)]
-struct TextureName(u32);
-
-impl<'de> Deserialize<'de> for TextureName {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let name = String::deserialize(d)?;
-        CONTEXT.with_borrow(|c| resolve(&name, "texture", &c.textures)).map(Self)
+        CONTEXT
+            .with_borrow(|c| {
+                if MATERIAL {
+                    resolve(&name, "material", &c.materials)
+                } else {
+                    resolve(&name, "texture", &c.textures)
+                }
+            })
+            .map(Self)
     }
 }
 
