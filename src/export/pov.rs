@@ -62,7 +62,7 @@ pub fn to_pov(desc: &SceneDesc) -> Result<String, Error> {
         out,
         "global_settings {{ assumed_gamma 1.0 max_trace_level {} adc_bailout {} ambient_light rgb <{}> }}\n",
         scene.max_depth.max(1),
-        Num(1.0 / 512.0),
+        Num(crate::render::trace::MIN_WEIGHT),
         Xyz(scene.ambient)
     );
     if scene.cut_faces == CutFaces::Host {

@@ -17,7 +17,7 @@ use crate::tol::{COORD_ULPS, SECONDARY_OFFSET_TOLS};
 
 /// Rays whose weight in the final pixel falls below this are not traced:
 /// they could change an 8-bit channel by less than half a step.
-const MIN_WEIGHT: f64 = 1.0 / 512.0;
+pub const MIN_WEIGHT: f64 = 1.0 / 512.0;
 
 /// The stages a scene needs, decided once from the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
