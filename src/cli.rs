@@ -27,6 +27,18 @@ pub struct Cli {
     pub command: Option<Command>,
 }
 
+/// The image size options of `render` and `preview`; either side alone
+/// keeps the camera's aspect.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct ImageSize {
+    /// Image width (default: the scene camera's).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
+    pub width: Option<u32>,
+    /// Image height (default: the scene camera's).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
+    pub height: Option<u32>,
+}
+
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -78,12 +90,9 @@ pub enum Command {
         /// The PNG to write (default: the scene's name with .png, here).
         #[arg(short, long)]
         output: Option<PathBuf>,
-        /// Image width (default: the scene camera's).
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
-        width: Option<u32>,
-        /// Image height (default: the scene camera's).
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
-        height: Option<u32>,
+        /// The image size.
+        #[command(flatten)]
+        size: ImageSize,
         /// Stratified samples per pixel.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_SPP)))]
         spp: u32,
@@ -110,12 +119,9 @@ pub enum Command {
         /// The PNG to write (default: the model's name with .png, here).
         #[arg(short, long)]
         output: Option<PathBuf>,
-        /// Image width.
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
-        width: Option<u32>,
-        /// Image height.
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_IMAGE_SIDE)))]
-        height: Option<u32>,
+        /// The image size.
+        #[command(flatten)]
+        size: ImageSize,
         /// Render again whenever the file changes (until interrupted).
         #[arg(long)]
         watch: bool,
@@ -227,7 +233,17 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             };
             writeln!(out, "{line}").map_err(stdout_err)
         }
-        Some(Command::Render { scene, output, width, height, spp, threads, depth, normals, stats, json }) => {
+        Some(Command::Render {
+            scene,
+            output,
+            size: ImageSize { width, height },
+            spp,
+            threads,
+            depth,
+            normals,
+            stats,
+            json,
+        }) => {
             let job = Job {
                 output: output.unwrap_or_else(|| job::default_output(&scene)),
                 width,
@@ -247,7 +263,7 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             };
             out.write_all(text.as_bytes()).map_err(stdout_err)
         }
-        Some(Command::Preview { model, output, width, height, watch }) => {
+        Some(Command::Preview { model, output, size: ImageSize { width, height }, watch }) => {
             let job = Job {
                 output: output.unwrap_or_else(|| job::default_output(&model)),
                 width,
