@@ -113,13 +113,11 @@ pub fn primary_rays(
     threads: usize,
     runs: u32,
 ) -> BenchResult {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let pool = pool(threads);
     let frame = cam.frame(w, h);
-    let mut best = f64::INFINITY;
-    let mut hits = 0;
-    for _ in 0..runs.max(1) {
+    let (best, hits) = best_of(runs, || {
         let start = Instant::now();
-        hits = pool.install(|| {
+        let hits = pool.install(|| {
             (0..h)
                 .into_par_iter()
                 .map_init(Scratch::default, |scratch, j| {
@@ -132,8 +130,8 @@ pub fn primary_rays(
                 })
                 .sum()
         });
-        best = best.min(start.elapsed().as_secs_f64());
-    }
+        (start.elapsed().as_secs_f64(), hits)
+    });
     BenchResult {
         name: name.to_owned(),
         primitives: solid.primitive_count(),
@@ -142,6 +140,17 @@ pub fn primary_rays(
         seconds: best,
         threads,
     }
+}
+
+/// A thread pool of `threads` workers for one workload.
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool")
+}
+
+/// Runs `run` (which returns its seconds and a count) `runs` times, at
+/// least once; keeps the best seconds and the last count.
+fn best_of(runs: u32, mut run: impl FnMut() -> (f64, u64)) -> (f64, u64) {
+    (0..runs.max(1)).map(|_| run()).fold((f64::INFINITY, 0), |(best, _), (s, n)| (best.min(s), n))
 }
 
 /// A union of `n` spheres on a jittered grid filling the cube `[-1, 1]³`,
@@ -200,16 +209,13 @@ pub fn render_scene(
     runs: u32,
 ) -> BenchResult {
     use crate::render::trace::{Shading, Tracer, render_with};
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let pool = pool(threads);
     let camera = scene.camera.unwrap_or_default().resolve(&scene.framed_bounds(), w, h);
     let tracer = Tracer::new(scene, Shading::Whitted);
-    let mut best = f64::INFINITY;
-    let mut shadow = 0;
-    for _ in 0..runs.max(1) {
+    let (best, shadow) = best_of(runs, || {
         let frame = pool.install(|| render_with(&tracer, &camera, 1, false, &|_| {}));
-        best = best.min(frame.seconds);
-        shadow = frame.counts.shadow;
-    }
+        (frame.seconds, frame.counts.shadow)
+    });
     BenchResult {
         name: name.to_owned(),
         primitives: scene.objects.iter().map(|o| o.solid.primitive_count()).sum(),
