@@ -50,6 +50,7 @@ pub mod export;
 pub mod fuzzing;
 pub mod integrate;
 pub mod load;
+pub mod mesh;
 pub mod model;
 pub mod query;
 pub mod ray;
