@@ -87,6 +87,14 @@ impl Tolerance {
     }
 }
 
+/// Boxes of a mesh's bounding-volume hierarchy are grown by this fraction
+/// of the mesh's size. Reason: a line lying exactly in a tight box's face
+/// plane meets the slab test's 0 · ∞ (NaN) and could skip the box and a
+/// crossing in it; grown, every line that can touch a triangle passes
+/// strictly inside its boxes, and the slab test's own rounding (a few ulps
+/// of the mesh size) is covered a million times over.
+pub const MESH_BOX_REL: f64 = 1e-9;
+
 /// Secondary rays (shadow, reflection, refraction) start this many scene
 /// tolerances off their hit point, along the normal on the side they leave
 /// by. Reason: the kernel fuses surfaces within one tolerance and computes

@@ -12,6 +12,7 @@ use crate::error::SourcePos;
 pub mod read;
 pub mod topology;
 pub mod triangulate;
+pub mod trimesh;
 
 /// Polygons over shared vertex positions, as read from a file.
 #[derive(Clone, Debug, Default, PartialEq)]
