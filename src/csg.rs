@@ -17,7 +17,8 @@ use crate::error::{Error, SourcePos};
 use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
 use crate::shape::Precision;
-use crate::span::{Hit, Span, SpanList};
+use crate::mesh::trimesh::TriMesh;
+use crate::span::{Hit, Part, Span, SpanList};
 use crate::tol::{MAX_COORD, MIN_SIZE, TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
 
@@ -55,7 +56,35 @@ pub struct Leaf {
 }
 
 impl Leaf {
-    /// The world-space spans of `ray` through this leaf, as one span or none.
+    /// The world-space spans of `ray` through this leaf that reach into
+    /// `[lo, hi]`, regularized at `eps`.
+    #[inline]
+    fn spans(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> SpanList {
+        match &self.prim {
+            Primitive::Mesh(mesh) => self.mesh_spans(mesh, id, ray, lo, hi, eps),
+            _ => self.span(id, ray, lo, hi, eps).map_or_else(SpanList::new, |s| SpanList::single(s, eps)),
+        }
+    }
+
+    /// The spans of a mesh leaf: every interval where the line is inside.
+    #[cold]
+    fn mesh_spans(&self, mesh: &TriMesh, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> SpanList {
+        let m = &self.local_from_world;
+        let o = m.transform_point3(ray.origin);
+        let d = m.transform_vector3(ray.dir);
+        let tc = (self.center - o).dot(d) / d.length_squared();
+        let mut local = smallvec::SmallVec::new();
+        mesh.spans(o + d * tc, d, &mut local);
+        let hit = |t: f64, tri| Hit { t: t + tc, leaf: id, part: Part::Facet(tri), flip: false };
+        let spans = local
+            .iter()
+            .filter(|s| s.t1 + tc >= lo - eps && s.t0 + tc <= hi + eps)
+            .map(|s| Span::new(hit(s.t0, s.tri0), hit(s.t1, s.tri1)))
+            .collect();
+        SpanList::from_unsorted(spans, eps)
+    }
+
+    /// The world-space span of `ray` through this convex leaf, if any.
     #[inline]
     fn span(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> Option<Span> {
         let m = &self.local_from_world;
@@ -238,8 +267,9 @@ impl Solid {
                 Some(id) => Some(MaterialRef { id, frame_from_world: world_from_local.inverse() }),
                 None => material,
             };
-            match m.kind {
+            match &m.kind {
                 NodeKind::Primitive(prim) => {
+                    let prim = prim.clone();
                     check_invertible(&world_from_local).map_err(|e| Error::at(&model.source, m.pos, e.0))?;
                     let local_from_world = world_from_local.inverse();
                     let id = leaves.len() as u32;
@@ -251,19 +281,20 @@ impl Solid {
                         }
                         (None, None) => format!("{kind}#{}", id + 1),
                     };
+                    let local = prim.local_bounds();
                     leaves.push(Leaf {
                         prim,
                         world_from_local,
                         local_from_world,
                         world_normal_from_local: local_from_world.matrix3.transpose(),
-                        bounds: prim.local_bounds().transformed(&world_from_local),
+                        bounds: local.transformed(&world_from_local),
                         label,
                         pos: m.pos,
                         color,
                         material,
                         host_material: host,
-                        center: prim.local_bounds().center(),
-                        size: prim.local_bounds().diagonal(),
+                        center: local.center(),
+                        size: local.diagonal(),
                     });
                     pending.push(Pending {
                         kind: Kind::Leaf(id),
@@ -504,9 +535,7 @@ impl Solid {
         // A lone primitive needs no frames.
         if let Kind::Leaf(l) = self.nodes[root as usize].kind {
             return match self.nodes[root as usize].bounds.clip(ray, lo, hi) {
-                Some((lo, hi)) => self.leaves[l as usize]
-                    .span(l, ray, lo, hi, eps)
-                    .map_or_else(SpanList::new, |s| SpanList::single(s, eps)),
+                Some((lo, hi)) => self.leaves[l as usize].spans(l, ray, lo, hi, eps),
                 None => SpanList::new(),
             };
         }
@@ -579,11 +608,7 @@ impl Solid {
             return Some(SpanList::new());
         };
         match node.kind {
-            Kind::Leaf(l) => Some(
-                self.leaves[l as usize]
-                    .span(l, ray, lo, hi, eps)
-                    .map_or_else(SpanList::new, |s| SpanList::single(s, eps)),
-            ),
+            Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps)),
             Kind::Bool(_) => {
                 let start = scratch.cands.len();
                 match node.bvh {
@@ -625,11 +650,12 @@ impl Solid {
         }
     }
 
-    /// The span of `ray` through leaf `l` alone, ignoring the tree.
+    /// The spans of `ray` through leaf `l` alone, ignoring the tree (one at
+    /// most for a convex primitive).
     #[must_use]
-    pub fn leaf_span(&self, l: u32, ray: &Ray) -> Option<Span> {
+    pub fn leaf_spans(&self, l: u32, ray: &Ray) -> SpanList {
         let eps = self.tol.for_ray(ray.origin);
-        self.leaves[l as usize].span(l, ray, f64::NEG_INFINITY, f64::INFINITY, eps)
+        self.leaves[l as usize].spans(l, ray, f64::NEG_INFINITY, f64::INFINITY, eps)
     }
 
     /// The outward unit normal of the solid at a span end `hit` on `ray`.

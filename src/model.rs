@@ -5,12 +5,39 @@
 //! index) so that models nested hundreds of thousands of levels deep can be
 //! built, walked and dropped without recursion.
 
+use std::sync::Arc;
+
 use glam::{DAffine3, DVec3};
 
 use crate::error::{GeomError, SourcePos};
+use crate::mesh::trimesh::TriMesh;
+
+/// A shared, checked triangle mesh. Two are equal when they are the same
+/// mesh (the same allocation), which is what copies of a model share.
+#[derive(Clone)]
+pub struct MeshRef(pub Arc<TriMesh>);
+
+impl PartialEq for MeshRef {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl std::fmt::Debug for MeshRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Mesh({} triangles)", self.0.triangles().len())
+    }
+}
+
+impl std::ops::Deref for MeshRef {
+    type Target = TriMesh;
+    fn deref(&self) -> &TriMesh {
+        &self.0
+    }
+}
 
 /// A primitive in its own local frame, with validated dimensions.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Primitive {
     /// A ball of radius `r` about the origin.
     Sphere {
@@ -45,6 +72,8 @@ pub enum Primitive {
         /// Top, > `z0`.
         z1: f64,
     },
+    /// A closed triangle mesh, not necessarily convex.
+    Mesh(MeshRef),
 }
 
 fn positive(what: &str, x: f64) -> Result<f64, GeomError> {
@@ -120,7 +149,15 @@ impl Primitive {
             Self::Cuboid { .. } => "box",
             Self::Cylinder { .. } => "cylinder",
             Self::Cone { .. } => "cone",
+            Self::Mesh(_) => "mesh",
         }
+    }
+
+    /// Whether the primitive is convex: a line is inside it along one
+    /// interval at most.
+    #[must_use]
+    pub fn is_convex(&self) -> bool {
+        !matches!(self, Self::Mesh(_))
     }
 }
 
@@ -136,7 +173,7 @@ pub enum BoolOp {
 }
 
 /// What a node is.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum NodeKind {
     /// A leaf.
     Primitive(Primitive),

@@ -71,7 +71,7 @@ pub struct Volume {
 }
 
 fn hit_key(h: &Hit) -> u64 {
-    (u64::from(h.leaf) << 16) | ((h.part as u64) << 1) | u64::from(h.flip)
+    (u64::from(h.leaf) << 33) ^ (h.part.key() << 1) ^ u64::from(h.flip)
 }
 
 /// Rays across each integration direction, per row (and squared for the
@@ -137,8 +137,7 @@ impl Solid {
             }
             for dir in AXES {
                 let ray = Ray::new(p, dir);
-                let Some(s) = self.leaf_span(l as u32, &ray) else { continue };
-                for h in [s.enter, s.exit] {
+                for h in self.leaf_spans(l as u32, &ray).as_slice().iter().flat_map(|s| [s.enter, s.exit]) {
                     let n = leaf.normal(ray.at(h.t), h.part);
                     if near(h.t, n, dir) && !tangents.iter().any(|m| m.dot(n).abs() >= SAME_PLANE_COS) {
                         tangents.push(n);

@@ -12,7 +12,6 @@ use smallvec::SmallVec;
 
 /// Which part of a primitive's surface a ray crossed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[repr(u8)]
 pub enum Part {
     /// The surface of a sphere.
     Sphere,
@@ -34,9 +33,29 @@ pub enum Part {
     Bottom,
     /// The top cap (z = z1) of a cylinder or cone.
     Top,
+    /// A triangle of a mesh, by its index in the mesh.
+    Facet(u32),
 }
 
 impl Part {
+    /// A number that tells parts apart (the facet's index above 16).
+    #[must_use]
+    pub fn key(self) -> u64 {
+        match self {
+            Self::Sphere => 0,
+            Self::NegX => 1,
+            Self::PosX => 2,
+            Self::NegY => 3,
+            Self::PosY => 4,
+            Self::NegZ => 5,
+            Self::PosZ => 6,
+            Self::Side => 7,
+            Self::Bottom => 8,
+            Self::Top => 9,
+            Self::Facet(k) => 16 + u64::from(k),
+        }
+    }
+
     /// A short human-readable name.
     #[must_use]
     pub fn name(self) -> &'static str {
@@ -51,6 +70,7 @@ impl Part {
             Self::Side => "side",
             Self::Bottom => "bottom cap",
             Self::Top => "top cap",
+            Self::Facet(_) => "facet",
         }
     }
 }

@@ -106,7 +106,7 @@ pub fn to_pov(desc: &SceneDesc) -> Result<String, Error> {
         out.push_str("// the default ground\n");
         for leaf in object.solid.leaves() {
             out.push_str("object { ");
-            primitive(&mut out, leaf.prim);
+            primitive(&mut out, &leaf.prim);
             out.push(' ');
             matrix(&mut out, &leaf.world_from_local);
             out.push_str(" }\n  ");
@@ -163,8 +163,8 @@ fn matrix(out: &mut String, m: &DAffine3) {
     );
 }
 
-fn primitive(out: &mut String, p: Primitive) {
-    let _ = match p {
+fn primitive(out: &mut String, p: &Primitive) {
+    let _ = match *p {
         Primitive::Sphere { r } => write!(out, "sphere {{ <0, 0, 0>, {}", Num(r)),
         Primitive::Cuboid { min, max } => write!(out, "box {{ <{}>, <{}>", Xyz(min), Xyz(max)),
         Primitive::Cylinder { r, z0, z1 } => {
@@ -172,6 +172,18 @@ fn primitive(out: &mut String, p: Primitive) {
         }
         Primitive::Cone { r0, r1, z0, z1 } => {
             write!(out, "cone {{ <0, 0, {}>, {}, <0, 0, {}>, {}", Num(z0), Num(r0), Num(z1), Num(r1))
+        }
+        Primitive::Mesh(ref m) => {
+            // A mesh2 with an inside vector is a solid in POV-Ray's CSG.
+            let _ = write!(out, "mesh2 {{ vertex_vectors {{ {}", m.vertices().len());
+            for v in m.vertices() {
+                let _ = write!(out, ", <{}>", Xyz(*v));
+            }
+            let _ = write!(out, " }} face_indices {{ {}", m.triangles().len());
+            for [a, b, c] in m.triangles() {
+                let _ = write!(out, ", <{a}, {b}, {c}>");
+            }
+            write!(out, " }} inside_vector <0, 0, 1>")
         }
     };
 }
@@ -213,7 +225,7 @@ impl Writer<'_> {
                     if let Some(name) = &node.name {
                         let _ = writeln!(out, "{pad}// {}", comment_text(name));
                     }
-                    match node.kind {
+                    match &node.kind {
                         NodeKind::Primitive(p) => {
                             out.push_str(pad);
                             primitive(out, p);

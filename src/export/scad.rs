@@ -48,10 +48,10 @@ pub fn to_scad(model: &Model) -> String {
                 }
                 out.push_str(pad);
                 prefix(&mut out, node);
-                match node.kind {
+                match &node.kind {
                     NodeKind::Primitive(p) => primitive(&mut out, p),
                     NodeKind::Bool(op) => {
-                        let _ = writeln!(out, "{}() {{", op_name(op));
+                        let _ = writeln!(out, "{}() {{", op_name(*op));
                         stack.push(Step::Close(depth));
                         stack.extend(node.children.iter().rev().map(|&c| Step::Open(c, depth + 1)));
                     }
@@ -97,8 +97,8 @@ fn translate(out: &mut String, v: DVec3) {
     }
 }
 
-fn primitive(out: &mut String, p: Primitive) {
-    match p {
+fn primitive(out: &mut String, p: &Primitive) {
+    match *p {
         Primitive::Sphere { r } => {
             let _ = writeln!(out, "sphere(r = {});", Num(r));
         }
@@ -113,6 +113,19 @@ fn primitive(out: &mut String, p: Primitive) {
         Primitive::Cone { r0, r1, z0, z1 } => {
             translate(out, DVec3::new(0.0, 0.0, z0));
             let _ = writeln!(out, "cylinder(h = {}, r1 = {}, r2 = {});", Num(z1 - z0), Num(r0), Num(r1));
+        }
+        Primitive::Mesh(ref m) => {
+            // OpenSCAD lists a polyhedron's faces clockwise seen from outside.
+            out.push_str("polyhedron(points = [");
+            for (k, v) in m.vertices().iter().enumerate() {
+                let _ = write!(out, "{}[{}]", if k == 0 { "" } else { ", " }, Xyz(*v));
+            }
+            out.push_str("], faces = [");
+            for (k, [a, b, c]) in m.triangles().iter().enumerate() {
+                let _ = write!(out, "{}[{a}, {c}, {b}]", if k == 0 { "" } else { ", " });
+            }
+            out.push_str("]);
+");
         }
     }
 }

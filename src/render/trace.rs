@@ -183,7 +183,11 @@ impl<'s> Tracer<'s> {
                     .collect()
             })
             .collect();
-        let lone = scene.objects.iter().map(|o| o.solid.primitive_count() == 1).collect();
+        let lone = scene
+            .objects
+            .iter()
+            .map(|o| o.solid.primitive_count() == 1 && o.solid.leaves()[0].prim.is_convex())
+            .collect();
         Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds, cones, lone }
     }
 

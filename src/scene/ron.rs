@@ -451,7 +451,7 @@ fn convert(file: &str, raw: RawNode) -> Model {
             | RawNode::Box(Cuboid(l))
             | RawNode::Cylinder(Cylinder(l))
             | RawNode::Cone(Cone(l)) => {
-                (NodeKind::Primitive(l.prim), l.parent_from_local, l.name.take(), l.material, Vec::new())
+                (NodeKind::Primitive(l.prim.clone()), l.parent_from_local, l.name.take(), l.material, Vec::new())
             }
             RawNode::Union(b) | RawNode::Intersection(b) | RawNode::Difference(b) => (
                 NodeKind::Bool(op),

@@ -1,10 +1,11 @@
 //! Primitives in their own local frames: spans, normals and bounds.
 //!
 //! Each primitive answers for a local ray `o + t d` (d need not be unit:
-//! t is the caller's world parameter, since affine maps preserve it). All
-//! four primitives of the kernel are convex, so a ray is inside each of them
+//! t is the caller's world parameter, since affine maps preserve it). The
+//! four analytic primitives are convex, so a ray is inside each of them
 //! along one interval at most; [`LocalSpan`] is that interval with the
-//! surface parts crossed at both ends.
+//! surface parts crossed at both ends. A mesh ([`crate::mesh::trimesh`])
+//! answers with a list of intervals instead.
 
 use glam::DVec3;
 
@@ -90,8 +91,13 @@ pub(crate) fn everywhere(part: Part) -> LocalSpan {
 }
 
 impl Primitive {
-    /// The interval where the local ray `o + t d` is inside, if any; `prec`
-    /// says how precisely the ray is known (see [`Precision`]).
+    /// The interval where the local ray `o + t d` is inside a convex
+    /// primitive, if any; `prec` says how precisely the ray is known (see
+    /// [`Precision`]).
+    ///
+    /// # Panics
+    /// For a mesh, which is not convex: use
+    /// [`TriMesh::spans`](crate::mesh::trimesh::TriMesh::spans).
     #[must_use]
     #[inline]
     pub fn local_span(&self, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
@@ -100,6 +106,7 @@ impl Primitive {
             Self::Cuboid { min, max } => cuboid::span(min, max, o, d, prec),
             Self::Cylinder { r, z0, z1 } => cylinder::span(r, z0, z1, o, d, prec),
             Self::Cone { r0, r1, z0, z1 } => cone::span(r0, r1, z0, z1, o, d, prec),
+            Self::Mesh(_) => panic!("a mesh has several spans: call TriMesh::spans"),
         }
     }
 
@@ -111,6 +118,10 @@ impl Primitive {
             Self::Cuboid { .. } => cuboid::normal(part),
             Self::Cylinder { .. } => cylinder::normal(p, part),
             Self::Cone { r0, r1, z0, z1 } => cone::normal(r0, r1, z0, z1, p, part),
+            Self::Mesh(ref m) => match part {
+                Part::Facet(tri) => m.normal(tri),
+                _ => DVec3::ZERO,
+            },
         }
     }
 
@@ -130,6 +141,7 @@ impl Primitive {
         };
         let rim = |r: f64| glam::DVec2::new(v.x, v.y).normalize_or_zero() * r;
         match *self {
+            Self::Mesh(ref m) => m.support(v),
             Self::Sphere { r } => v.normalize_or_zero() * r,
             Self::Cuboid { min, max } => {
                 DVec3::new(pick(v.x, min.x, max.x), pick(v.y, min.y, max.y), pick(v.z, min.z, max.z))
@@ -164,6 +176,7 @@ impl Primitive {
                 let w = r0 + k * (p.z - z0);
                 ((rho - w) / k.hypot(1.0)).max(z0 - p.z).max(p.z - z1)
             }
+            Self::Mesh(ref m) => m.distance(p),
         };
         g.abs()
     }
@@ -179,6 +192,7 @@ impl Primitive {
                 let r = r0.max(r1);
                 Aabb::new(DVec3::new(-r, -r, z0), DVec3::new(r, r, z1))
             }
+            Self::Mesh(ref m) => m.bounds(),
         }
     }
 
@@ -191,6 +205,7 @@ impl Primitive {
             Self::Cuboid { min, max } => (max - min).element_product(),
             Self::Cylinder { r, z0, z1 } => PI * r * r * (z1 - z0),
             Self::Cone { r0, r1, z0, z1 } => PI * (z1 - z0) / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1),
+            Self::Mesh(ref m) => m.volume(),
         }
     }
 }
