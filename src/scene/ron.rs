@@ -22,6 +22,10 @@
 //! node in that order (a 4×4 `matrix` first, `translate` last). Vectors are
 //! written `(x, y, z)` or `[x, y, z]`; `scale` and `Box.size` also take one
 //! number for all three axes. Unknown fields are errors.
+//!
+//! `Mesh(file: "part.stl")` is a closed triangle mesh read from an STL, OFF
+//! or OBJ file (relative to the scene's folder); `allow_non_manifold: true`
+//! accepts edges shared by more than two faces (see [`crate::mesh`]).
 
 use std::collections::BTreeMap;
 
@@ -30,7 +34,7 @@ use serde::Deserialize;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 
 use crate::error::{Error, GeomError, SourcePos};
-use crate::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
+use crate::model::{BoolOp, MeshRef, Model, ModelNode, NodeKind, Primitive};
 use crate::render::camera::{CameraSpec, DEFAULT_FOV, DEFAULT_SIZE, Fov};
 use crate::render::scene::{CutFaces, Light, LightKind, MAX_TRACE_DEPTH, Material, SceneDesc};
 use crate::render::texture::{ImageTexture, Mapping, Texture};
@@ -248,6 +252,7 @@ node_struct!(#[serde(rename = "Cone")] ConeDef {
     #[serde(default)] r2: Option<Radius>,
     #[serde(default)] center: bool,
 });
+node_struct!(#[serde(rename = "Mesh")] MeshDef { file: String, #[serde(default)] allow_non_manifold: bool });
 node_struct!(#[serde(rename = "Boolean")] BoolDef { #[serde(default)] children: Vec<RawNode> });
 
 impl Drop for BoolDef {
@@ -343,6 +348,23 @@ checked_leaf!(Cone, ConeDef, |c: &ConeDef| Primitive::cone(
     c.center
 ));
 
+checked_leaf!(Mesh, MeshDef, |m: &MeshDef| load_mesh(&m.file, m.allow_non_manifold));
+
+/// Reads a mesh file named in the scene, relative to the scene's folder;
+/// a file named twice (with the same flag) is read once.
+fn load_mesh(file: &str, allow_non_manifold: bool) -> Result<Primitive, GeomError> {
+    let path = CONTEXT.with_borrow(|c| c.base_dir.join(file));
+    let key = (path.clone(), allow_non_manifold);
+    if let Some(m) = CONTEXT.with_borrow(|c| c.meshes.get(&key).cloned()) {
+        return Ok(Primitive::Mesh(m));
+    }
+    let mesh = crate::mesh::load_file(&path, allow_non_manifold)
+        .map_err(|e| GeomError(format!("cannot use mesh `{file}`: {e}")))?;
+    let mesh = MeshRef(std::sync::Arc::new(mesh));
+    CONTEXT.with_borrow_mut(|c| c.meshes.insert(key, mesh.clone()));
+    Ok(Primitive::Mesh(mesh))
+}
+
 /// A boolean node with its placement.
 #[derive(Debug)]
 struct Bool {
@@ -366,6 +388,7 @@ enum RawNode {
     Box(Cuboid),
     Cylinder(Cylinder),
     Cone(Cone),
+    Mesh(Mesh),
     Union(Bool),
     Intersection(Bool),
     Difference(Bool),
@@ -410,6 +433,7 @@ pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
             materials: names.materials.into_keys().collect(),
             textures: names.textures.into_keys().collect(),
             base_dir,
+            meshes: Default::default(),
         };
     });
     let parsed = opts.from_str::<FileDef>(text);
@@ -421,6 +445,7 @@ pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
         FileDef::Box(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Box(x)))),
         FileDef::Cylinder(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Cylinder(x)))),
         FileDef::Cone(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Cone(x)))),
+        FileDef::Mesh(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Mesh(x)))),
         FileDef::Union(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Union(x)))),
         FileDef::Intersection(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Intersection(x)))),
         FileDef::Difference(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Difference(x)))),
@@ -450,7 +475,8 @@ fn convert(file: &str, raw: RawNode) -> Model {
             RawNode::Sphere(Sphere(l))
             | RawNode::Box(Cuboid(l))
             | RawNode::Cylinder(Cylinder(l))
-            | RawNode::Cone(Cone(l)) => {
+            | RawNode::Cone(Cone(l))
+            | RawNode::Mesh(Mesh(l)) => {
                 (NodeKind::Primitive(l.prim.clone()), l.parent_from_local, l.name.take(), l.material, Vec::new())
             }
             RawNode::Union(b) | RawNode::Intersection(b) | RawNode::Difference(b) => (
@@ -488,6 +514,8 @@ struct Context {
     materials: Vec<String>,
     textures: Vec<String>,
     base_dir: std::path::PathBuf,
+    /// Meshes read so far, by path and flag.
+    meshes: std::collections::HashMap<(std::path::PathBuf, bool), MeshRef>,
 }
 
 thread_local! {
@@ -914,6 +942,7 @@ enum FileDef {
     Box(Cuboid),
     Cylinder(Cylinder),
     Cone(Cone),
+    Mesh(Mesh),
     Union(Bool),
     Intersection(Bool),
     Difference(Bool),

@@ -6,6 +6,10 @@
 //! * primitives `sphere`, `cube` and `cylinder`, with OpenSCAD's arguments
 //!   and defaults (`d` overrides `r`; `r1`/`r2` default to `r`, `d1`/`d2`
 //!   override them);
+//! * meshes: `polyhedron(points, faces)` (faces of any number of points,
+//!   triangulated in their planes) and `import("part.stl")` of an STL, OFF
+//!   or OBJ file, relative to the `.scad` file; either must be closed and
+//!   manifold (see [`crate::mesh`]);
 //! * booleans `union`, `difference`, `intersection`, and `group`, `render`
 //!   and `color`, which are unions (`color` also records its colour);
 //! * transforms `translate`, `rotate`, `scale`, `mirror` and `multmatrix`;
@@ -51,7 +55,7 @@ use std::ops::RangeInclusive;
 use glam::DVec3;
 
 use crate::error::{Error, GeomError, SourcePos};
-use crate::model::{BoolOp, Model, ModelNode, NodeKind, Primitive, Rgba};
+use crate::model::{BoolOp, MeshRef, Model, ModelNode, NodeKind, Primitive, Rgba};
 use crate::transform;
 
 /// The deepest nesting of brackets and parentheses within one expression.
@@ -424,6 +428,8 @@ enum Module {
     Scale,
     Mirror,
     Multmatrix,
+    Polyhedron,
+    Import,
 }
 
 /// The modules of the subset: name, kind, parameters, and how many of the
@@ -445,6 +451,8 @@ const MODULES: &[ModuleSpec] = &[
     ("scale", Module::Scale, &["v"], 1),
     ("mirror", Module::Mirror, &["v"], 1),
     ("multmatrix", Module::Multmatrix, &["m"], 1),
+    ("polyhedron", Module::Polyhedron, &["points", "faces", "convexity", "triangles"], 3),
+    ("import", Module::Import, &["file", "convexity", "layer", "origin", "scale"], 2),
 ];
 
 /// One argument as written: `name = value` or a positional `value`.
@@ -549,6 +557,43 @@ impl<'a> Bound<'a> {
         let mut out = [fill; 3];
         out.iter_mut().zip(v).for_each(|(o, x)| *o = x);
         Ok(Some(DVec3::from_array(out)))
+    }
+
+    /// `polyhedron(points, faces)`: points as vectors of 3 numbers, faces
+    /// as vectors of point indices (`triangles`, the old name, is read as
+    /// faces). Every face is placed at the `faces` argument.
+    fn polyhedron(&self, pos: SourcePos) -> Result<crate::mesh::PolygonSoup, Error> {
+        let Some(points) = self.get("points") else {
+            return Err(Error::at(self.file, pos, "`polyhedron` needs `points`"));
+        };
+        let bad_points = || self.bad("points", "a vector of points, each a vector of 3 numbers", points);
+        let Value::List(list) = &points.0 else { return Err(bad_points()) };
+        let mut soup = crate::mesh::PolygonSoup::default();
+        for p in list {
+            let v = numbers(p, 3..=3).ok_or_else(bad_points)?;
+            soup.vertices.push(DVec3::new(v[0], v[1], v[2]));
+        }
+        let Some(faces) = self.get("faces").or_else(|| self.get("triangles")) else {
+            return Err(Error::at(self.file, points.1, "`polyhedron` needs `faces`"));
+        };
+        let want = "a vector of faces, each a vector of at least 3 point indices";
+        let Value::List(list) = &faces.0 else { return Err(self.bad("faces", want, faces)) };
+        for (k, f) in list.iter().enumerate() {
+            let Some(ix) = numbers(f, 3..=usize::MAX) else { return Err(self.bad("faces", want, faces)) };
+            let mut indices = Vec::with_capacity(ix.len());
+            for i in ix {
+                if i.fract() != 0.0 || i < 0.0 || i >= soup.vertices.len() as f64 {
+                    let msg = format!(
+                        "face {k} of `polyhedron` refers to point {i}, but there are {} points (indices from 0)",
+                        soup.vertices.len()
+                    );
+                    return Err(Error::at(self.file, faces.1, msg));
+                }
+                indices.push(i as u32);
+            }
+            soup.faces.push(crate::mesh::Face { indices, pos: faces.1 });
+        }
+        Ok(soup)
     }
 
     /// `m`: 3 or 4 rows of 3 or 4 numbers, completed from the identity.
@@ -718,6 +763,27 @@ fn build(file: &str, spec: &ModuleSpec, pos: SourcePos, b: &Bound) -> Result<Mod
         Module::Scale => transform::scale(b.vec3("v", 2, 1.0, true)?.unwrap_or(DVec3::ONE)),
         Module::Mirror => transform::mirror(b.vec3("v", 2, 0.0, false)?.unwrap_or(DVec3::X)),
         Module::Multmatrix => transform::from_rows(b.matrix("m")?),
+        Module::Polyhedron => {
+            let soup = b.polyhedron(pos)?;
+            let mesh = crate::mesh::from_soup(&soup, false, file)?;
+            return leaf(Ok(Primitive::Mesh(MeshRef(std::sync::Arc::new(mesh)))));
+        }
+        Module::Import => {
+            let Some((Value::Str(name), at)) = b.get("file") else {
+                let msg = "`import` needs the name of a mesh file (.stl, .off or .obj) as `file`";
+                return Err(Error::at(file, pos, msg));
+            };
+            for unsupported in ["layer", "origin", "scale"] {
+                if let Some((_, p)) = b.get(unsupported) {
+                    let msg = format!("argument `{unsupported}` of `import` is for 2-D files, which are not read");
+                    return Err(Error::at(file, *p, msg));
+                }
+            }
+            let base = std::path::Path::new(file).parent().unwrap_or(std::path::Path::new(""));
+            let mesh = crate::mesh::load_file(&base.join(name), false)
+                .map_err(|e| Error::at(file, *at, format!("cannot import `{name}`: {e}")))?;
+            return leaf(Ok(Primitive::Mesh(MeshRef(std::sync::Arc::new(mesh)))));
+        }
     };
     node.parent_from_local = local.map_err(geom)?;
     Ok(node)
