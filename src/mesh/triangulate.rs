@@ -96,16 +96,16 @@ pub fn triangulate(soup: &PolygonSoup, source: &str) -> Result<Triangles, Error>
         while ring.len() > 1 && ring.first() == ring.last() {
             ring.pop();
         }
-        let f32_index = f as u32;
+        let face_index = f as u32;
         match ring.len() {
             0..=2 => {}
             3 => {
                 out.tris.push([ring[0], ring[1], ring[2]]);
-                out.face_of.push(f32_index);
+                out.face_of.push(face_index);
             }
             _ => {
                 let tris = triangulate_polygon(&out.vertices, &ring).map_err(fail)?;
-                out.face_of.extend(std::iter::repeat_n(f32_index, tris.len()));
+                out.face_of.extend(std::iter::repeat_n(face_index, tris.len()));
                 out.tris.extend(tris);
             }
         }
