@@ -5,10 +5,11 @@ use std::time::Instant;
 
 use glam::DVec3;
 
-use crate::csg::{Scratch, Solid};
+use crate::csg::{Leaf, Scratch, Solid};
+use crate::model::Primitive;
 use crate::integrate::{Pieces, Sample, integrate, integrate_pieces, mix};
 use crate::ray::Ray;
-use crate::span::{Hit, SpanList};
+use crate::span::{Hit, Part, SpanList};
 
 /// Where a point lies relative to a solid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -70,8 +71,15 @@ pub struct Volume {
     pub seconds: f64,
 }
 
-fn hit_key(h: &Hit) -> u64 {
-    (u64::from(h.leaf) << 33) ^ (h.part.key() << 1) ^ u64::from(h.flip)
+/// What a span end crossed, as a number for the samples' signatures: the
+/// leaf, its surface part (for a mesh, the flat patch of the facet) and the
+/// side.
+fn hit_key(leaves: &[Leaf], h: &Hit) -> u64 {
+    let part = match (&leaves[h.leaf as usize].prim, h.part) {
+        (Primitive::Mesh(m), Part::Facet(tri)) => Part::Facet(m.patch(tri)).key(),
+        (_, p) => p.key(),
+    };
+    (u64::from(h.leaf) << 33) ^ (part << 1) ^ u64::from(h.flip)
 }
 
 /// Rays across each integration direction, per row (and squared for the
@@ -238,7 +246,7 @@ impl Solid {
             let ray = Ray::new(DVec3::new(x, y, zc), DVec3::Z);
             let spans: SpanList = self.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
             let sig =
-                spans.as_slice().iter().fold(0x5EED, |h, s| mix(mix(h, hit_key(&s.enter)), hit_key(&s.exit)));
+                spans.as_slice().iter().fold(0x5EED, |h, s| mix(mix(h, hit_key(leaves, &s.enter)), hit_key(leaves, &s.exit)));
             Sample { value: spans.total_len(), err: 0.0, sig }
         };
         // Every primitive is convex: the segment between its lowest and

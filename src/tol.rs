@@ -95,6 +95,13 @@ impl Tolerance {
 /// of the mesh size) is covered a million times over.
 pub const MESH_BOX_REL: f64 = 1e-9;
 
+/// Two triangles of a mesh that share an edge lie in one plane when the
+/// sine of the angle between their normals is at most this. Reason: the
+/// normals of coplanar triangles differ by rounding only (a few ulps); a
+/// real fold of 10⁻¹² radians changes a ray's inside length by less than
+/// the volume integration resolves, so treating it as flat costs nothing.
+pub const COPLANAR_SIN: f64 = 1e-12;
+
 /// Secondary rays (shadow, reflection, refraction) start this many scene
 /// tolerances off their hit point, along the normal on the side they leave
 /// by. Reason: the kernel fuses surfaces within one tolerance and computes

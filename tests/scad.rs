@@ -732,7 +732,8 @@ fn syntax_errors() {
 
 #[test]
 fn unsupported_constructs() {
-    let subset = "only the CSG subset (sphere, cube, cylinder, booleans, transforms, color) is supported";
+    let subset =
+        "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
     fails_at(
         "union() {\n  hull() sphere();\n}",
         2,
@@ -747,10 +748,8 @@ fn unsupported_constructs() {
         "let",
         "each",
         "minkowski",
-        "polyhedron",
         "linear_extrude",
         "rotate_extrude",
-        "import",
         "surface",
         "text",
         "square",

@@ -28,7 +28,7 @@ use smallvec::SmallVec;
 
 use crate::aabb::Aabb;
 use crate::error::GeomError;
-use crate::tol::MESH_BOX_REL;
+use crate::tol::{COPLANAR_SIN, MESH_BOX_REL};
 
 /// Triangles per BVH leaf.
 const LEAF_TRIS: usize = 4;
@@ -42,6 +42,8 @@ pub struct TriMesh {
     /// For each triangle, the index of the face of the file it came from.
     face_of: Vec<u32>,
     nodes: Vec<Node>,
+    /// For each triangle, the flat patch it belongs to (see [`TriMesh::patch`]).
+    patch_of: Vec<u32>,
     bounds: Aabb,
     volume: f64,
 }
@@ -114,9 +116,17 @@ impl TriMesh {
             let p = vertices[i as usize];
             b.union(&Aabb::new(p, p))
         });
-        let mut mesh =
-            Self { vertices, tris, face_of, nodes: Vec::new(), bounds, volume: signed.abs() };
+        let mut mesh = Self {
+            vertices,
+            tris,
+            face_of,
+            nodes: Vec::new(),
+            patch_of: Vec::new(),
+            bounds,
+            volume: signed.abs(),
+        };
         mesh.build_bvh();
+        mesh.find_patches();
         Ok(mesh)
     }
 
@@ -136,6 +146,48 @@ impl TriMesh {
     #[must_use]
     pub fn face_of(&self, tri: u32) -> u32 {
         self.face_of[tri as usize]
+    }
+
+    /// The flat patch of triangle `tri`: triangles joined across edges into
+    /// one plane (the two halves of a quad, say) share a patch. A ray's
+    /// inside length changes smoothly while its crossings stay on the same
+    /// patches, which the volume integration relies on.
+    #[must_use]
+    pub fn patch(&self, tri: u32) -> u32 {
+        self.patch_of[tri as usize]
+    }
+
+    /// Joins edge-sharing triangles whose normals are parallel within
+    /// [`COPLANAR_SIN`] into patches (union-find over the edges).
+    fn find_patches(&mut self) {
+        let n = self.tris.len();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn root(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                let up = parent[parent[i as usize] as usize];
+                parent[i as usize] = up;
+                i = up;
+            }
+            i
+        }
+        let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+        for (k, t) in self.tris.iter().enumerate() {
+            for e in 0..3 {
+                let (a, b) = (t[e], t[(e + 1) % 3]);
+                let key = (a.min(b), a.max(b));
+                let Some(&other) = edges.get(&key) else {
+                    edges.insert(key, k as u32);
+                    continue;
+                };
+                let (n1, n2) = (self.normal(k as u32), self.normal(other));
+                let flat = n1.dot(n2) > 0.0 && n1.cross(n2).length() <= COPLANAR_SIN * n1.length() * n2.length();
+                if flat {
+                    let (r1, r2) = (root(&mut parent, k as u32), root(&mut parent, other));
+                    parent[r1.max(r2) as usize] = r1.min(r2);
+                }
+            }
+        }
+        self.patch_of = (0..n as u32).map(|i| root(&mut parent, i)).collect();
     }
 
     /// The bounding box of the vertices.

@@ -62,14 +62,14 @@ use crate::transform;
 pub const MAX_EXPR_DEPTH: usize = 256;
 
 /// The tail of every "unsupported construct" message.
-const SUBSET: &str = "only the CSG subset (sphere, cube, cylinder, booleans, transforms, color) is supported";
+const SUBSET: &str =
+    "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
 
 /// OpenSCAD keywords and built-in modules outside the subset.
 #[rustfmt::skip]
 const UNSUPPORTED: &[&str] = &[
     "module", "function", "for", "intersection_for", "if", "else", "let", "each", "assert", "echo",
-    "include", "use", "hull", "minkowski", "polyhedron", "linear_extrude", "rotate_extrude",
-    "import", "surface", "text", "square", "circle", "polygon", "offset", "projection", "resize",
+    "include", "use", "hull", "minkowski", "linear_extrude", "rotate_extrude", "surface", "text", "square", "circle", "polygon", "offset", "projection", "resize",
     "children", "parent_module", "fill", "roof",
 ];
 
