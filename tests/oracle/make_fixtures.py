@@ -6,6 +6,12 @@ pipes them here. To regenerate tests/fixtures/oracle_volumes.json:
 
     RAYCSG_REGENERATE_ORACLE=1 cargo test --release --test oracle -- --ignored
 
+With --meshes DIR it writes reference meshes instead of the corpus (see
+write_meshes); the committed ones come from the committed corpus:
+
+    python3 tests/oracle/make_fixtures.py --meshes tests/fixtures/oracle_meshes \
+        < tests/fixtures/oracle_volumes.json
+
 Input (stdin):
     {"trees": [{"name": str, "tree": <tree, see manifold_oracle.py>,
                 "points": [[x, y, z], ...]}, ...]}
@@ -34,7 +40,9 @@ exceeds that primitive's tessellation error, where the winding number is
 0 or 1 to rounding.
 """
 
+import argparse
 import json
+import math
 import os
 import sys
 
@@ -42,6 +50,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np  # noqa: E402
 
+from manifold3d import Manifold  # noqa: E402
 from manifold_oracle import JSON_DEPTH, build, mesh_of  # noqa: E402
 
 SEGMENTS = [32, 64, 128, 256, 512]
@@ -68,9 +77,114 @@ def winding_numbers(verts, tris, points):
     return out
 
 
+# Circular segments of the reference meshes.
+MESH_SEGMENTS = 64
+
+
+def sphere_sagitta(segments):
+    """How far manifold3d's unit sphere at `segments` lies inside the true
+    sphere, at most: one minus the least distance from the centre to a
+    triangle's plane (its vertices lie on the sphere to rounding, so its
+    triangles are the farthest from it at their planes' feet). This is
+    about 2.7 times the sagitta 1 - cos(pi/n) of a circle, since the
+    subdivided octahedron's triangles are wider than 2 pi/n in places, so
+    it is measured rather than taken from the formula."""
+    mesh = Manifold.sphere(1.0, segments).to_mesh64()
+    v = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
+    f = np.asarray(mesh.tri_verts, dtype=np.int64)
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    n = np.cross(b - a, c - a)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    inside = 1.0 - float(np.einsum("ij,ij->i", n, a).min())
+    outside = float(np.linalg.norm(v, axis=1).max()) - 1.0
+    return max(inside, outside)
+
+
+def tessellation_error(tree, segments):
+    """A bound on how far each curved leaf's mesh at `segments` lies from
+    that leaf's true surface, in world units, the largest over the tree's
+    leaves (0 for a tree of boxes, whose meshes are exact).
+
+    A cylinder's or cone's rims are inscribed polygons, r (1 - cos(pi/n))
+    inside their circles at most (the side faces are no farther); a
+    sphere's error is measured (sphere_sagitta). Each is scaled by the
+    largest stretch of the leaf's world_from_local (its largest singular
+    value), composed down the tree without recursion."""
+    sphere = sphere_sagitta(segments)
+    circle = 1.0 - math.cos(math.pi / segments)
+    worst = 0.0
+    stack = [(tree, np.eye(3))]
+    while stack:
+        node, world_from_parent = stack.pop()
+        m = node.get("matrix")
+        local = np.eye(3) if m is None else np.array([m[0:3], m[4:7], m[8:11]], dtype=float)
+        world_from_local = world_from_parent @ local
+        kind = node.get("prim")
+        if kind is None:
+            stack.extend((c, world_from_local) for c in node.get("children", []))
+            continue
+        stretch = float(np.linalg.svd(world_from_local, compute_uv=False).max())
+        if kind == "sphere":
+            worst = max(worst, sphere * float(node["r"]) * stretch)
+        elif kind == "cylinder":
+            worst = max(worst, circle * float(node["r"]) * stretch)
+        elif kind == "cone":
+            worst = max(worst, circle * max(float(node["r0"]), float(node["r1"])) * stretch)
+    return worst
+
+
+def write_off(path, verts, tris):
+    """An OFF file: every coordinate in full (repr), triangles as given."""
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(f"OFF\n{len(verts)} {len(tris)} 0\n")
+        for x, y, z in verts:
+            f.write(f"{x!r} {y!r} {z!r}\n")
+        for i, j, k in tris:
+            f.write(f"3 {i} {j} {k}\n")
+
+
+def write_meshes(request, directory, segments):
+    """Each tree's manifold3d mesh at `segments` as DIR/<name>.off
+    (triangles counter-clockwise seen from outside, manifold's convention),
+    and DIR/index.json listing, per mesh, its segment count, vertex and
+    triangle counts, its volume, and the tessellation error bound of
+    tessellation_error: every leaf's mesh lies within it of that leaf's
+    true surface, so a point farther than it from every leaf surface is
+    classified by the mesh as by the exact solid. (Where two surfaces meet
+    at a grazing angle the result's mesh can be farther than that from the
+    exact result's surface: the bound is per leaf.)"""
+    os.makedirs(directory, exist_ok=True)
+    index = {"segments": segments, "meshes": []}
+    for item in request["trees"]:
+        name = item["name"]
+        solid = build(item["tree"], segments)
+        verts, tris = mesh_of(solid)
+        write_off(os.path.join(directory, f"{name}.off"), verts, tris)
+        index["meshes"].append({
+            "name": name,
+            "file": f"{name}.off",
+            "segments": segments,
+            "vertices": len(verts),
+            "triangles": len(tris),
+            "volume": solid.volume(),
+            "tessellation_error": tessellation_error(item["tree"], segments),
+        })
+        print(f"{name}: {len(tris)} triangles", file=sys.stderr)
+    with open(os.path.join(directory, "index.json"), "w", encoding="utf-8") as f:
+        json.dump(index, f, indent=1)
+        f.write("\n")
+
+
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--meshes", metavar="DIR", help="write each tree's mesh as DIR/<name>.off instead")
+    parser.add_argument("--mesh-segments", type=int, default=MESH_SEGMENTS, help="circular segments of the meshes")
+    args = parser.parse_args()
     sys.setrecursionlimit(max(sys.getrecursionlimit(), JSON_DEPTH))
     request = json.load(sys.stdin)
+    if args.meshes:
+        write_meshes(request, args.meshes, args.mesh_segments)
+        return
     out = {"segments": SEGMENTS, "contains_segments": CONTAINS_SEGMENTS, "trees": []}
     for item in request["trees"]:
         tree = item["tree"]
