@@ -14,10 +14,10 @@ use glam::{DAffine3, DMat3, DVec3};
 
 use crate::aabb::Aabb;
 use crate::error::{Error, SourcePos};
+use crate::mesh::trimesh::TriMesh;
 use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
 use crate::shape::Precision;
-use crate::mesh::trimesh::TriMesh;
 use crate::span::{Hit, Part, Span, SpanList};
 use crate::tol::{MAX_COORD, MIN_SIZE, TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;

@@ -6,8 +6,8 @@ use std::time::Instant;
 use glam::DVec3;
 
 use crate::csg::{Leaf, Scratch, Solid};
-use crate::model::Primitive;
 use crate::integrate::{Pieces, Sample, integrate, integrate_pieces, mix};
+use crate::model::Primitive;
 use crate::ray::Ray;
 use crate::span::{Hit, Part, SpanList};
 
@@ -245,8 +245,10 @@ impl Solid {
         let line_at = |x: f64, y: f64| -> Sample {
             let ray = Ray::new(DVec3::new(x, y, zc), DVec3::Z);
             let spans: SpanList = self.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
-            let sig =
-                spans.as_slice().iter().fold(0x5EED, |h, s| mix(mix(h, hit_key(leaves, &s.enter)), hit_key(leaves, &s.exit)));
+            let sig = spans
+                .as_slice()
+                .iter()
+                .fold(0x5EED, |h, s| mix(mix(h, hit_key(leaves, &s.enter)), hit_key(leaves, &s.exit)));
             Sample { value: spans.total_len(), err: 0.0, sig }
         };
         // Every primitive is convex: the segment between its lowest and

@@ -121,13 +121,21 @@ fn grid_rays_through_mesh_vertices_and_edges() {
 
 #[test]
 fn a_mesh_cube_minus_a_sphere_has_the_closed_form_volume() {
-    let model =
-        parse_model("t.ron", "Difference(children: [Box(size: 2, center: true), Sphere(r: 0.75)])", Format::Ron)
-            .expect("parses");
+    let model = parse_model(
+        "t.ron",
+        "Difference(children: [Box(size: 2, center: true), Sphere(r: 0.75)])",
+        Format::Ron,
+    )
+    .expect("parses");
     let meshed = meshify(&model);
     let v = Solid::build(&meshed).expect("builds").volume(1e-6);
     let exact = 8.0 - 4.0 / 3.0 * std::f64::consts::PI * 0.75f64.powi(3);
-    assert!((v.volume - exact).abs() <= v.error_bound.max(1e-12), "{} vs {exact} ± {}", v.volume, v.error_bound);
+    assert!(
+        (v.volume - exact).abs() <= v.error_bound.max(1e-12),
+        "{} vs {exact} ± {}",
+        v.volume,
+        v.error_bound
+    );
     assert!(v.error_bound <= 1e-6 * exact);
 }
 
@@ -145,7 +153,8 @@ polyhedron(
 fn an_openscad_polyhedron_is_a_solid() {
     // Variables are outside the subset; the polyhedron alone is read.
     let text = SCAD_CUBE.replace("CubePoints = 0;", "");
-    let solid = Solid::build(&parse_model("cube.scad", &text, Format::Scad).expect("parses")).expect("builds");
+    let solid =
+        Solid::build(&parse_model("cube.scad", &text, Format::Scad).expect("parses")).expect("builds");
     assert_eq!(solid.classify(DVec3::new(5.0, 3.5, 2.5)), Class::In);
     assert_eq!(solid.classify(DVec3::new(5.0, 3.5, 5.0)), Class::On);
     assert_eq!(solid.classify(DVec3::new(5.0, 3.5, 5.5)), Class::Out);
@@ -218,7 +227,8 @@ fn non_manifold_meshes_need_the_flag() {
     let e = raycsg::load::load_model(&dir.path(&refused)).expect_err("non-manifold").to_string();
     assert!(e.contains("manifold"), "{e}");
     let allowed = dir.write("a.ron", "Mesh(file: \"two.off\", allow_non_manifold: true)");
-    let solid = Solid::build(&raycsg::load::load_model(&dir.path(&allowed)).expect("allowed")).expect("builds");
+    let solid =
+        Solid::build(&raycsg::load::load_model(&dir.path(&allowed)).expect("allowed")).expect("builds");
     let v = solid.volume(1e-6);
     assert!((v.volume - 2.0 / 6.0).abs() <= v.error_bound.max(1e-12), "{v:?}");
     assert_eq!(solid.classify(DVec3::new(0.2, 0.1, 0.1)), Class::In);
@@ -244,7 +254,8 @@ fn a_mesh_box_renders_as_the_box_does() {
     let cam = a.camera.unwrap_or_default().resolve(&a.framed_bounds(), 64, 48);
     let fa = render(&Tracer::new(&a, Shading::Whitted), &cam, 1, &|_| {});
     let fb = render(&Tracer::new(&b, Shading::Whitted), &cam, 1, &|_| {});
-    let worst = fa.color.iter().zip(&fb.color).map(|(x, y)| (*x - *y).abs().max_element()).fold(0.0, f64::max);
+    let worst =
+        fa.color.iter().zip(&fb.color).map(|(x, y)| (*x - *y).abs().max_element()).fold(0.0, f64::max);
     assert!(worst <= 1e-9, "largest channel difference {worst}");
 }
 
@@ -266,7 +277,10 @@ fn meshes_round_trip_through_the_openscad_exporter() {
     for k in 0..50 {
         let f = f64::from(k) / 50.0;
         let ray = Ray::new(DVec3::new(-3.0, f - 0.5, 0.3 * f), DVec3::new(1.0, 0.1, 0.05));
-        let (sa, sb) = (a.spans(&ray, f64::NEG_INFINITY, f64::INFINITY), b.spans(&ray, f64::NEG_INFINITY, f64::INFINITY));
+        let (sa, sb) = (
+            a.spans(&ray, f64::NEG_INFINITY, f64::INFINITY),
+            b.spans(&ray, f64::NEG_INFINITY, f64::INFINITY),
+        );
         same_spans(&sa, &sb, |t| t, 1e-12).unwrap_or_else(|e| panic!("{e}"));
     }
 }

@@ -560,6 +560,181 @@ fn points_agree_with_manifold() {
 }
 
 // ---------------------------------------------------------------------------
+// Ray crossings against the committed meshes, read as mesh leaves
+// ---------------------------------------------------------------------------
+
+/// Random rays cast per tree in [`ray_crossings_agree_with_manifold_meshes`].
+const RAYS_PER_TREE: usize = 1000;
+
+/// A crossing is compared only where the ray meets the surface at least
+/// this steeply (|cos| between the ray and the normal): at a grazing angle
+/// the tessellation moves the crossing along the ray by δ / |cos|, without
+/// bound at a silhouette, where the count can change too.
+const MIN_CROSSING_COS: f64 = 0.25;
+
+/// Crossings and gaps are compared only where every span and gap of the
+/// exact ray is longer than this many times the largest move a crossing
+/// can make (δ / |cos|): closer, the mesh may fuse or split them.
+const SEPARATION_MOVES: f64 = 4.0;
+
+/// The meshes' index: `tests/fixtures/oracle_meshes/index.json`.
+fn mesh_index() -> Value {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/oracle_meshes/index.json");
+    let text = std::fs::read_to_string(&path).expect("tests/fixtures/oracle_meshes/index.json is committed");
+    serde_json::from_str(&text).expect("the index is JSON")
+}
+
+/// Casts random rays at each corpus tree and at manifold3d's mesh of it,
+/// read by raycsg's OFF reader as one mesh leaf: the mesh leaf's spans must
+/// match the exact spans in number, with every end within δ / |cos θ| (δ
+/// the tessellation error of the tree's curved leaves, θ the angle between
+/// the ray and the exact normal), wherever the ray is away from silhouettes
+/// and creases: every exact crossing steeper than [`MIN_CROSSING_COS`],
+/// farther than 4δ from every other leaf's surface (where two surfaces
+/// meet, the mesh's crease is cut elsewhere), spans and gaps longer than
+/// [`SEPARATION_MOVES`] moves, and, away from its crossings, the ray more
+/// than 2δ from every leaf's surface (no tangency or crease nearby).
+#[test]
+fn ray_crossings_agree_with_manifold_meshes() {
+    let index = mesh_index();
+    let segments = num(&index["segments"]);
+    let trees = named_trees();
+    let (mut compared, mut skipped, mut worst, mut failures) = (0usize, 0usize, 0.0f64, Vec::new());
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/oracle_meshes");
+    let meshes = index["meshes"].as_array().expect("a list of meshes");
+    let mut per_tree = Vec::new();
+    for m in meshes {
+        let name = m["name"].as_str().expect("a name");
+        per_tree.push((name, compared));
+        let (_, model) = trees.iter().find(|(n, _)| *n == name).expect("every mesh is of a corpus tree");
+        let exact = Solid::build(model).expect("the named trees are regular");
+        let mesh = raycsg::mesh::load_file(&dir.join(m["file"].as_str().expect("a file")), false)
+            .unwrap_or_else(|e| panic!("{name}: the committed mesh does not load: {e}"));
+        assert_eq!(mesh.triangles().len() as f64, num(&m["triangles"]), "{name}: triangle count");
+        let mut mm = Model::new(name);
+        let prim = Primitive::Mesh(raycsg::model::MeshRef(std::sync::Arc::new(mesh)));
+        mm.root = Some(mm.push(ModelNode::new(NodeKind::Primitive(prim), SourcePos::default())));
+        let meshed = Solid::build(&mm).expect("a mesh leaf builds");
+        let delta = exact.leaves().iter().map(|l| tessellation_error(l, segments)).fold(0.0, f64::max);
+        let floor = 1e-9 * exact.bounds().diagonal();
+        let seed =
+            name.bytes().fold(0x9e37_79b9_u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
+        let mut rng = SplitMix(seed);
+        let b = exact.bounds();
+        for _ in 0..RAYS_PER_TREE {
+            let target = b.min + (b.max - b.min) * DVec3::new(rng.unit(), rng.unit(), rng.unit());
+            let dir = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5);
+            let Some(dir) = dir.try_normalize() else { continue };
+            let ray = raycsg::ray::Ray::new(target - dir * 2.0 * b.diagonal(), dir);
+            let a = exact.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
+            let c = meshed.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
+            // How far each exact crossing may move, or None where it is not
+            // comparable (grazing, or near another leaf's surface).
+            let moves: Option<Vec<f64>> =
+                a.as_slice()
+                    .iter()
+                    .flat_map(|s| [s.enter, s.exit])
+                    .map(|h| {
+                        let cos = exact.normal(&ray, &h).dot(ray.dir).abs();
+                        let p = ray.at(h.t);
+                        let near_other =
+                            exact.leaves().iter().enumerate().any(|(i, l)| {
+                                i as u32 != h.leaf && l.surface_distance_bound(p) <= 4.0 * delta
+                            });
+                        (cos >= MIN_CROSSING_COS && !near_other).then_some(delta / cos + floor)
+                    })
+                    .collect();
+            let Some(moves) = moves else {
+                skipped += 1;
+                continue;
+            };
+            // Near a silhouette or a crease the ray may cross the mesh where
+            // it does not cross the solid: away from its exact crossings it
+            // must stay more than 2δ from every leaf's surface. Sampled every
+            // δ along the ray; the distance bounds are 1-Lipschitz lower
+            // bounds, so no closer approach hides between samples.
+            let ends_at: Vec<f64> = a.as_slice().iter().flat_map(|s| [s.enter.t, s.exit.t]).collect();
+            // (Polyhedral trees are meshed exactly: nothing to sample.)
+            let step = delta;
+            let clear = delta == 0.0
+                || b.clip(&ray, f64::NEG_INFINITY, f64::INFINITY).is_none_or(|(t0, t1)| {
+                    let n = ((t1 - t0) / step).ceil() as usize;
+                    (0..=n).all(|k| {
+                        let t = t0 + step * k as f64;
+                        if ends_at.iter().zip(&moves).any(|(e, m)| (t - e).abs() <= 4.0 * (m + step)) {
+                            return true;
+                        }
+                        let p = ray.at(t);
+                        exact.leaves().iter().all(|l| l.surface_distance_bound(p) > 2.0 * delta + step)
+                    })
+                });
+            if !clear {
+                skipped += 1;
+                continue;
+            }
+            let ends: Vec<f64> = a.as_slice().iter().flat_map(|s| [s.enter.t, s.exit.t]).collect();
+            let biggest = moves.iter().copied().fold(floor, f64::max);
+            if ends.windows(2).any(|w| w[1] - w[0] <= SEPARATION_MOVES * biggest) {
+                skipped += 1;
+                continue;
+            }
+            compared += 1;
+            let got: Vec<f64> = c.as_slice().iter().flat_map(|s| [s.enter.t, s.exit.t]).collect();
+            if got.len() != ends.len() {
+                let jig: Vec<usize> = (1..6)
+                    .map(|k| {
+                        let r = raycsg::ray::Ray::new(
+                            ray.origin + ray.dir.any_orthonormal_vector() * (1e-7 * f64::from(k)),
+                            ray.dir,
+                        );
+                        meshed.spans(&r, f64::NEG_INFINITY, f64::INFINITY).len()
+                    })
+                    .collect();
+                let pts: Vec<String> = got
+                    .iter()
+                    .map(|&t| {
+                        let p = ray.at(t);
+                        let d: Vec<String> = exact
+                            .leaves()
+                            .iter()
+                            .map(|l| format!("{:.2e}", l.surface_distance_bound(p)))
+                            .collect();
+                        format!("t={t} dist=[{}] class={:?}", d.join(","), exact.classify(p))
+                    })
+                    .collect();
+                failures.push(format!(
+                    "{name}: {ray:?}: {} ends exact, {} on the mesh: exact {ends:?}\n  {}\n  jiggled counts {jig:?} delta {delta}",
+                    ends.len(),
+                    got.len(),
+                    pts.join("\n  ")
+                ));
+                continue;
+            }
+            for ((e, g), m) in ends.iter().zip(&got).zip(&moves) {
+                let d = (e - g).abs();
+                worst = worst.max(if delta > 0.0 { d / (m - floor).max(floor) } else { 0.0 });
+                if !(d <= *m) {
+                    failures.push(format!("{name}: {ray:?}: end {e} exact, {g} on the mesh, allowed {m:e}"));
+                }
+            }
+        }
+    }
+    println!(
+        "{compared} rays compared over {} meshes, {skipped} skipped near silhouettes, creases or thin parts; \
+         largest end error {worst:.3} of its allowance",
+        meshes.len()
+    );
+    let counts: Vec<(&str, usize)> = per_tree
+        .iter()
+        .enumerate()
+        .map(|(i, &(name, before))| (name, per_tree.get(i + 1).map_or(compared, |n| n.1) - before))
+        .collect();
+    println!("rays compared per tree: {counts:?}");
+    assert!(compared >= RAYS_PER_TREE * meshes.len() / 5, "too few rays compared: {compared}");
+    assert!(failures.is_empty(), "{} disagreements:\n{}", failures.len(), failures.join("\n"));
+}
+
+// ---------------------------------------------------------------------------
 // Live: manifold3d through Python
 // ---------------------------------------------------------------------------
 

@@ -278,12 +278,8 @@ fn random_trees_agree_with_manifold() {
         check(&model);
     } else {
         let cases = std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(CASES);
-        let config = Config {
-            cases,
-            failure_persistence: None,
-            rng_seed: RngSeed::Fixed(SEED),
-            ..Config::default()
-        };
+        let config =
+            Config { cases, failure_persistence: None, rng_seed: RngSeed::Fixed(SEED), ..Config::default() };
         // Every tree is checked and every failure reported, rather than the
         // first one shrunk: each shrinking step costs seconds, and the
         // trees are small enough to read.

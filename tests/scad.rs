@@ -732,8 +732,7 @@ fn syntax_errors() {
 
 #[test]
 fn unsupported_constructs() {
-    let subset =
-        "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
+    let subset = "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
     fails_at(
         "union() {\n  hull() sphere();\n}",
         2,

@@ -124,8 +124,10 @@ fn primitive(out: &mut String, p: &Primitive) {
             for (k, [a, b, c]) in m.triangles().iter().enumerate() {
                 let _ = write!(out, "{}[{a}, {c}, {b}]", if k == 0 { "" } else { ", " });
             }
-            out.push_str("]);
-");
+            out.push_str(
+                "]);
+",
+            );
         }
     }
 }

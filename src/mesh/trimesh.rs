@@ -180,7 +180,8 @@ impl TriMesh {
                     continue;
                 };
                 let (n1, n2) = (self.normal(k as u32), self.normal(other));
-                let flat = n1.dot(n2) > 0.0 && n1.cross(n2).length() <= COPLANAR_SIN * n1.length() * n2.length();
+                let flat =
+                    n1.dot(n2) > 0.0 && n1.cross(n2).length() <= COPLANAR_SIN * n1.length() * n2.length();
                 if flat {
                     let (r1, r2) = (root(&mut parent, k as u32), root(&mut parent, other));
                     parent[r1.max(r2) as usize] = r1.min(r2);
@@ -603,8 +604,10 @@ mod tests {
                                     Some((a, b)) if b - a > 1e-9 && !in_face_plane(lo, hi, o, d) => {
                                         assert_eq!(got, vec![(a, b)], "o {o} d {d}");
                                     }
-                                    _ => assert!(got.iter().all(|s| s.1 - s.0 <= 1e-12 || in_face_plane(lo, hi, o, d)),
-                                        "o {o} d {d}: {got:?}"),
+                                    _ => assert!(
+                                        got.iter().all(|s| s.1 - s.0 <= 1e-12 || in_face_plane(lo, hi, o, d)),
+                                        "o {o} d {d}: {got:?}"
+                                    ),
                                 }
                                 checked += 1;
                             }

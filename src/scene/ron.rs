@@ -252,7 +252,14 @@ node_struct!(#[serde(rename = "Cone")] ConeDef {
     #[serde(default)] r2: Option<Radius>,
     #[serde(default)] center: bool,
 });
-node_struct!(#[serde(rename = "Mesh")] MeshDef { file: String, #[serde(default)] allow_non_manifold: bool });
+node_struct!(
+    #[serde(rename = "Mesh")]
+    MeshDef {
+        file: String,
+        #[serde(default)]
+        allow_non_manifold: bool
+    }
+);
 node_struct!(#[serde(rename = "Boolean")] BoolDef { #[serde(default)] children: Vec<RawNode> });
 
 impl Drop for BoolDef {
@@ -476,9 +483,13 @@ fn convert(file: &str, raw: RawNode) -> Model {
             | RawNode::Box(Cuboid(l))
             | RawNode::Cylinder(Cylinder(l))
             | RawNode::Cone(Cone(l))
-            | RawNode::Mesh(Mesh(l)) => {
-                (NodeKind::Primitive(l.prim.clone()), l.parent_from_local, l.name.take(), l.material, Vec::new())
-            }
+            | RawNode::Mesh(Mesh(l)) => (
+                NodeKind::Primitive(l.prim.clone()),
+                l.parent_from_local,
+                l.name.take(),
+                l.material,
+                Vec::new(),
+            ),
             RawNode::Union(b) | RawNode::Intersection(b) | RawNode::Difference(b) => (
                 NodeKind::Bool(op),
                 b.parent_from_local,

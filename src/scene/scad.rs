@@ -62,8 +62,7 @@ use crate::transform;
 pub const MAX_EXPR_DEPTH: usize = 256;
 
 /// The tail of every "unsupported construct" message.
-const SUBSET: &str =
-    "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
+const SUBSET: &str = "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
 
 /// OpenSCAD keywords and built-in modules outside the subset.
 #[rustfmt::skip]
@@ -775,7 +774,8 @@ fn build(file: &str, spec: &ModuleSpec, pos: SourcePos, b: &Bound) -> Result<Mod
             };
             for unsupported in ["layer", "origin", "scale"] {
                 if let Some((_, p)) = b.get(unsupported) {
-                    let msg = format!("argument `{unsupported}` of `import` is for 2-D files, which are not read");
+                    let msg =
+                        format!("argument `{unsupported}` of `import` is for 2-D files, which are not read");
                     return Err(Error::at(file, *p, msg));
                 }
             }
