@@ -136,62 +136,65 @@ pub fn require_solid(
             "expected a closed surface, found a mesh without triangles",
         ));
     }
-    let mut groups: Vec<(&str, &[EdgeFault])> = Vec::new();
+    // Each kind with its faults and what it means.
+    let mut groups: Vec<(&str, &[EdgeFault], &str)> = Vec::new();
     if !check.open.is_empty() {
-        groups.push(("open (a hole: used once, or more often one way than the other)", &check.open));
+        groups.push((
+            "open",
+            &check.open,
+            "an open edge borders a hole: one triangle uses it, or more use it one way than the other",
+        ));
     }
     if !check.misoriented.is_empty() {
-        groups.push(("misoriented (its two faces disagree on which side is outside)", &check.misoriented));
+        groups.push((
+            "misoriented",
+            &check.misoriented,
+            "a misoriented edge is used twice in the same direction: its two faces disagree on which side is outside",
+        ));
     }
     if !allow_non_manifold && !check.non_manifold.is_empty() {
-        groups.push(("non-manifold (used by more than two triangles)", &check.non_manifold));
+        groups.push((
+            "non-manifold",
+            &check.non_manifold,
+            "a non-manifold edge is used by more than two triangles (allowing non-manifold edges accepts it: the winding number stays well defined)",
+        ));
     }
-    let Some(first) = groups.first().and_then(|(_, g)| g.first()) else { return Ok(()) };
+    let Some(first) = groups.first().and_then(|(_, g, _)| g.first()) else { return Ok(()) };
     let face_pos = |f: u32| soup.faces.get(f as usize).map(|face| face.pos).unwrap_or_default();
     let pos = first.faces.first().map(|&f| face_pos(f)).unwrap_or_default();
+    let point = |i: u32| match t.vertices.get(i as usize) {
+        Some(v) => format!("({}, {}, {})", v.x, v.y, v.z),
+        None => "(no such vertex)".to_owned(),
+    };
+    let face = |f: u32| {
+        let at = face_pos(f);
+        if at.line == 0 { format!("face {f}") } else { format!("face {f} at {source}:{at}") }
+    };
 
-    let total: usize = groups.iter().map(|(_, g)| g.len()).sum();
+    let total: usize = groups.iter().map(|(_, g, _)| g.len()).sum();
     let mut message = format!(
         "expected a closed, consistently oriented surface, found {total} faulty edge{}:",
         if total == 1 { "" } else { "s" }
     );
-    let mut listed = 0;
-    for (kind, faults) in &groups {
-        for fault in faults.iter() {
-            if listed == MAX_LISTED_EDGES {
-                break;
-            }
-            listed += 1;
-            let p = |i: u32| match t.vertices.get(i as usize) {
-                Some(v) => format!("({}, {}, {})", v.x, v.y, v.z),
-                None => "(no such vertex)".to_owned(),
-            };
-            let _ = write!(
-                message,
-                "\n  edge {}-{} from {} to {} is {kind}; ",
-                fault.a,
-                fault.b,
-                p(fault.a),
-                p(fault.b)
-            );
-            let faces: Vec<String> = fault
-                .faces
-                .iter()
-                .map(|&f| {
-                    let at = face_pos(f);
-                    if at.line == 0 { format!("face {f}") } else { format!("face {f} at {source}:{at}") }
-                })
-                .collect();
-            let _ = write!(message, "used by {}", faces.join(", "));
-        }
-    }
-    if total > listed {
-        let _ = write!(message, "\n  and {} more", total - listed);
-    }
-    if !allow_non_manifold && !check.non_manifold.is_empty() {
-        message.push_str(
-            "\n(non-manifold edges are accepted when asked for: the winding number stays well defined)",
+    for (kind, fault) in
+        groups.iter().flat_map(|(kind, g, _)| g.iter().map(move |f| (kind, f))).take(MAX_LISTED_EDGES)
+    {
+        let faces: Vec<String> = fault.faces.iter().map(|&f| face(f)).collect();
+        let _ = write!(
+            message,
+            "\n  {kind} edge {}-{} from {} to {}, used by {}",
+            fault.a,
+            fault.b,
+            point(fault.a),
+            point(fault.b),
+            faces.join(", ")
         );
+    }
+    if total > MAX_LISTED_EDGES {
+        let _ = write!(message, "\n  and {} more", total - MAX_LISTED_EDGES);
+    }
+    for (_, _, meaning) in &groups {
+        let _ = write!(message, "\n({meaning})");
     }
     Err(Error::at(source, pos, message))
 }
