@@ -216,9 +216,16 @@ fn malformed_ascii_stl_is_located() {
         let (p, m) = located(parse_stl(text.as_bytes(), "bad.stl"));
         assert_eq!((p, m.contains(phrase)), (*at, true), "{text:?}: {m}");
     }
-    let (p, m) = located(parse_stl(b"solid x\nfa\xffcet", "u.stl"));
+    // Bytes that are not UTF-8 become replacement characters, one column each.
+    let (p, m) = located(parse_stl(b"solid x\n\xe9 facet", "u.stl"));
+    assert_eq!(p, pos(2, 1));
+    assert!(m.contains("found `\u{fffd}`"), "{m}");
+    // A byte-order mark is not part of the text.
+    let (p, m) = located(parse_stl("\u{feff}solid x\n  bad".as_bytes(), "u.stl"));
     assert_eq!(p, pos(2, 3));
-    assert!(m.contains("not UTF-8 at byte offset 10"), "{m}");
+    assert!(m.contains("found `bad`"), "{m}");
+    assert!(parse_obj("\u{feff}v 0 0 0\n", "b.obj").is_ok());
+    assert!(parse_off("\u{feff}OFF\n0 0 0\n", "b.off").is_ok());
 }
 
 // ---- OFF ----

@@ -43,6 +43,8 @@ pub const MAX_PREALLOC: usize = 1 << 16;
 const STL_HEADER_BYTES: u64 = 84;
 /// Binary STL: normal, three corners (12 f32) and a 2-byte attribute.
 const STL_TRIANGLE_BYTES: u64 = 50;
+/// A byte-order mark, which some editors put at the start of a text file.
+const BOM: char = '\u{feff}';
 
 /// Reads the mesh file at `path`, choosing the format by its extension
 /// (`.stl`, `.off`, `.obj`, in any case).
@@ -70,8 +72,11 @@ pub fn read_mesh_file(path: &Path) -> Result<PolygonSoup, Error> {
 /// The file is binary exactly when its length is `84 + 50 × count`, with
 /// `count` the little-endian triangle count at byte 80; a binary file may
 /// begin with `solid` like an ASCII one, so the length decides. Otherwise
-/// the file must be ASCII STL. Stored normals are ignored: orientation comes
-/// from the order of the corners.
+/// the file must be ASCII STL, unless it does not begin with `solid` or has
+/// NUL bytes in its first 512: then it is reported as a binary file whose
+/// length does not match its count (truncated, or with trailing bytes).
+/// Stored normals are ignored: orientation comes from the order of the
+/// corners.
 ///
 /// # Errors
 ///
@@ -84,12 +89,12 @@ pub fn parse_stl(bytes: &[u8], source: &str) -> Result<PolygonSoup, Error> {
     {
         return parse_stl_binary(bytes, count, source);
     }
-    let looks_ascii = bytes.iter().take(512).all(|&b| b != 0)
-        && std::str::from_utf8(bytes).is_ok()
-        && first_word(bytes).eq_ignore_ascii_case("solid");
+    // A text file starts with `solid` and has no NUL bytes; a binary file
+    // of the wrong length is reported as such, which says more than a text
+    // error would.
+    let looks_ascii =
+        bytes.iter().take(512).all(|&b| b != 0) && first_word(bytes).eq_ignore_ascii_case("solid");
     match claimed {
-        // Not text, and long enough to have a binary header: report the
-        // binary length mismatch, which says more than a text error would.
         Some(count) if !looks_ascii => {
             let need = STL_HEADER_BYTES + STL_TRIANGLE_BYTES * u64::from(count);
             let have = bytes.len() as u64;
@@ -110,21 +115,9 @@ pub fn parse_stl(bytes: &[u8], source: &str) -> Result<PolygonSoup, Error> {
             };
             Err(Error::at(source, SourcePos::default(), message))
         }
-        _ => match std::str::from_utf8(bytes) {
-            Ok(text) => parse_stl_ascii(text, source),
-            Err(e) => {
-                let pos = end_pos(&String::from_utf8_lossy(&bytes[..e.valid_up_to()]));
-                Err(Error::at(
-                    source,
-                    pos,
-                    format!(
-                        "expected ASCII STL text (or a binary STL of 84 + 50 × count bytes), \
-                         found a byte that is not UTF-8 at byte offset {}",
-                        e.valid_up_to()
-                    ),
-                ))
-            }
-        },
+        // Keywords and numbers are ASCII; a solid's name in another encoding
+        // only turns into replacement characters.
+        _ => parse_stl_ascii(&String::from_utf8_lossy(bytes), source),
     }
 }
 
@@ -138,7 +131,7 @@ fn first_word(bytes: &[u8]) -> &str {
         Ok(t) => t,
         Err(e) => std::str::from_utf8(&bytes[..e.valid_up_to()]).unwrap_or(""),
     };
-    text.split_whitespace().next().unwrap_or("")
+    text.trim_start_matches(BOM).split_whitespace().next().unwrap_or("")
 }
 
 fn parse_stl_binary(bytes: &[u8], count: u32, source: &str) -> Result<PolygonSoup, Error> {
@@ -172,6 +165,7 @@ fn parse_stl_binary(bytes: &[u8], count: u32, source: &str) -> Result<PolygonSou
 }
 
 fn parse_stl_ascii(text: &str, source: &str) -> Result<PolygonSoup, Error> {
+    let text = text.strip_prefix(BOM).unwrap_or(text);
     let mut toks = Tokens::new(text, None);
     let mut welder = Welder::with_capacity(0);
     let mut faces = Vec::new();
@@ -240,6 +234,7 @@ fn parse_stl_ascii(text: &str, source: &str) -> Result<PolygonSoup, Error> {
 /// bad or non-finite coordinates, faces with fewer than three indices and
 /// indices out of range.
 pub fn parse_off(text: &str, source: &str) -> Result<PolygonSoup, Error> {
+    let text = text.strip_prefix(BOM).unwrap_or(text);
     let mut lines = text.lines().enumerate().map(|(i, l)| (line_no(i), l)).filter_map(|(n, l)| {
         let toks: Vec<Token<'_>> = line_tokens(n, l, Some('#')).collect();
         (!toks.is_empty()).then_some(toks)
@@ -342,6 +337,7 @@ pub fn parse_off(text: &str, source: &str) -> Result<PolygonSoup, Error> {
 /// `w <= 0`, faces with fewer than three corners and indices that are 0 or
 /// out of range.
 pub fn parse_obj(text: &str, source: &str) -> Result<PolygonSoup, Error> {
+    let text = text.strip_prefix(BOM).unwrap_or(text);
     let mut vertices = Vec::new();
     // Each face with the position of each corner's token, for the range
     // check at the end (positive indices may refer to later vertices).

@@ -174,12 +174,11 @@ fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>
     }
 
     let coord = |p: Point2<f64>| robust::Coord { x: p.x, y: p.y };
+    let windings = region_windings(&cdt, &flat);
     let mut tris = Vec::with_capacity(n - 2);
     let mut kept_area = 0.0;
     for face in cdt.inner_faces() {
-        let [p0, p1, p2] = face.positions();
-        let centroid = Point2::new((p0.x + p1.x + p2.x) / 3.0, (p0.y + p1.y + p2.y) / 3.0);
-        match winding_number(&flat, centroid) {
+        match windings[face.fix().index()] {
             0 => continue,
             1 => {}
             w => return Err(format!("overlaps itself: it winds {w} times around part of its area")),
@@ -188,6 +187,7 @@ fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>
         // polygon runs in this projection.
         let [h0, h1, h2] = face.vertices().map(|h| index_of[h.fix().index()]);
         tris.push([h0, h1, h2]);
+        let [p0, p1, p2] = face.positions();
         kept_area += robust::orient2d(coord(p0), coord(p1), coord(p2)) / 2.0;
     }
     let area = shoelace(&flat);
@@ -199,6 +199,44 @@ fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>
         ));
     }
     Ok(tris)
+}
+
+/// The winding number of `ring` around each face of `cdt`, indexed by
+/// face (the outer face's entry is unused).
+///
+/// Every edge of `ring` is a constraint, so the winding number is constant
+/// on each region of faces joined across unconstrained edges: it is
+/// computed once per region, at the centroid of the region's first face.
+/// A convex polygon is one region inside and none outside; the cost grows
+/// with the number of concave pockets times the number of vertices.
+fn region_windings(cdt: &ConstrainedDelaunayTriangulation<Point2<f64>>, ring: &[Point2<f64>]) -> Vec<i32> {
+    const UNSEEN: i32 = i32::MIN;
+    let mut winding = vec![UNSEEN; cdt.num_all_faces()];
+    let mut stack = Vec::new();
+    for start in cdt.inner_faces() {
+        if winding[start.fix().index()] != UNSEEN {
+            continue;
+        }
+        let [p0, p1, p2] = start.positions();
+        let centroid = Point2::new((p0.x + p1.x + p2.x) / 3.0, (p0.y + p1.y + p2.y) / 3.0);
+        let w = winding_number(ring, centroid);
+        winding[start.fix().index()] = w;
+        stack.push(start);
+        while let Some(face) = stack.pop() {
+            for edge in face.adjacent_edges() {
+                if edge.as_undirected().data().is_constraint_edge() {
+                    continue;
+                }
+                if let Some(next) = edge.rev().face().as_inner()
+                    && winding[next.fix().index()] == UNSEEN
+                {
+                    winding[next.fix().index()] = w;
+                    stack.push(next);
+                }
+            }
+        }
+    }
+    winding
 }
 
 /// The signed area of a closed 2-D polygon, positive counter-clockwise.
