@@ -702,3 +702,82 @@ fn no_input_panics() {
     run_all(&huge);
     assert!(runs > 2000);
 }
+
+#[test]
+fn random_grid_polygons_never_panic_and_cover_their_area_when_accepted() {
+    // Vertices on a 4×4 grid: collinear runs, touching edges, crossings and
+    // repeated points are all common.
+    let mut seed = 0x1234_5678_9abc_def1u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let (mut accepted, mut rejected) = (0, 0);
+    for case in 0..3000 {
+        let n = 4 + (next() % 9) as usize;
+        let flat: Vec<DVec2> = (0..n).map(|_| DVec2::new((next() % 4) as f64, (next() % 4) as f64)).collect();
+        let p = Planar { flat, world_from_plane: tilted(), offset: DVec3::new(3.0, -1.0, 2.0) };
+        let soup = p.soup();
+        match triangulate(&soup, "grid") {
+            Ok(t) => {
+                accepted += 1;
+                let normal = tilted() * DVec3::Z;
+                let signed: f64 = t
+                    .tris
+                    .iter()
+                    .map(|&tri| {
+                        let [a, b, c] = corners(&t, tri).unwrap();
+                        (b - a).cross(c - a).dot(normal) / 2.0
+                    })
+                    .sum();
+                // Welding may merge repeated grid points, so compare with the
+                // polygon's own signed area, which repeats do not change.
+                let area = p.shoelace();
+                assert!(
+                    (signed.abs() - area.abs()).abs() < 1e-9,
+                    "case {case}: {signed} vs {area}: {:?}",
+                    p.flat
+                );
+                assert!(
+                    area.abs() < 1e-9 || signed * area > 0.0,
+                    "case {case}: orientation {signed} {area} {:?} {:?}",
+                    p.flat,
+                    t.tris
+                );
+            }
+            Err(Error::At { pos, message, .. }) => {
+                rejected += 1;
+                assert_eq!(pos, SourcePos::new(1, 1));
+                assert!(message.starts_with("face 0: "), "{message}");
+            }
+            Err(e) => panic!("case {case}: unexpected error {e}"),
+        }
+    }
+    assert!(accepted > 100 && rejected > 100, "{accepted} accepted, {rejected} rejected");
+}
+
+#[test]
+fn large_polygons_are_fast() {
+    // A 20 000-gon circle and a comb with 2 000 teeth.
+    let circle: Vec<DVec2> =
+        (0..20_000).map(|k| DVec2::from_angle(std::f64::consts::TAU * f64::from(k) / 20_000.0)).collect();
+    let mut comb = vec![DVec2::new(0.0, 0.0), DVec2::new(4000.0, 0.0)];
+    for k in (0..2000).rev() {
+        let x = f64::from(2 * k);
+        comb.extend([
+            DVec2::new(x + 2.0, 3.0),
+            DVec2::new(x + 1.0, 3.0),
+            DVec2::new(x + 1.0, 1.0),
+            DVec2::new(x, 1.0),
+        ]);
+    }
+    comb.pop();
+    comb.push(DVec2::new(0.0, 3.0));
+    let start = std::time::Instant::now();
+    for (name, flat) in [("circle", circle), ("comb", comb)] {
+        Planar { flat, world_from_plane: tilted(), offset: DVec3::ZERO }.assert_triangulates(name);
+    }
+    assert!(start.elapsed().as_secs_f64() < 20.0, "{:?}", start.elapsed());
+}

@@ -59,6 +59,13 @@ const AREA_CHECK_REL: f64 = 1e-9;
 /// be below its rounding noise, which grows with the number of terms.
 const AREA_CHECK_ULPS: f64 = 64.0;
 
+/// A polygon's Newell normal (twice its vector area, for coordinates scaled
+/// to the unit box) counts as zero below this many ulps per vertex. Reason:
+/// each of its terms is a cross product rounded by a few ulps, so a smaller
+/// normal has no reliable direction: the polygon is flat as far as f64 can
+/// tell, and its triangles would be wound at random.
+const NEWELL_ZERO_ULPS: f64 = 64.0;
+
 /// Triangulates every face of `soup`.
 ///
 /// # Errors
@@ -128,7 +135,9 @@ fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>
     let local: Vec<DVec3> = pts.iter().map(|&p| (p - centre) / extent).collect();
     let n = ring.len();
     let newell: DVec3 = (0..n).map(|k| local[k].cross(local[(k + 1) % n])).sum();
-    let Some(normal) = newell.try_normalize() else {
+    // In the unit box each cross product is rounded by a few ulps.
+    let noise = NEWELL_ZERO_ULPS * f64::EPSILON * n as f64;
+    let Some(normal) = newell.try_normalize().filter(|_| newell.length() > noise) else {
         return Err("has zero area (its Newell normal vanishes)".into());
     };
     // u × v = normal, so the polygon projects counter-clockwise.
