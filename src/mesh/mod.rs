@@ -4,6 +4,11 @@
 //! [`PolygonSoup`] ([`read`]), its polygons are triangulated in their own
 //! planes ([`triangulate`]), and the result is checked to bound a solid
 //! ([`topology`]).
+//!
+//! The steps are [`read::read_mesh_file`] (or one of the `parse_*`
+//! functions), [`triangulate::triangulate`], [`topology::check`] and
+//! [`topology::require_solid`]; each error names the file and the line and
+//! column of the face or token at fault.
 
 use glam::DVec3;
 

@@ -312,10 +312,7 @@ pub fn parse_off(text: &str, source: &str) -> Result<PolygonSoup, Error> {
                 return Err(Error::at(
                     source,
                     t.pos,
-                    format!(
-                        "vertex index {i} out of range: the file has {nv} vertices (0 to {})",
-                        nv.max(1) - 1
-                    ),
+                    format!("vertex index {i} out of range: the file has {nv} vertices, numbered from 0"),
                 ));
             }
             indices.push(i as u32);
