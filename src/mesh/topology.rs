@@ -120,8 +120,9 @@ pub fn check(t: &Triangles) -> Check {
 ///
 /// [`Error::At`] when the mesh has no triangles, or at the position of a
 /// face using the first faulty edge, with a message listing up to
-/// eight faulty edges (vertex indices, coordinates, and where a face using
-/// each was written) and how many more there are.
+/// eight faulty edges (indices into the welded [`Triangles::vertices`],
+/// coordinates, and where each face using it was written) and how many
+/// more there are.
 pub fn require_solid(
     t: &Triangles,
     check: &Check,

@@ -79,13 +79,17 @@ pub fn triangulate(soup: &PolygonSoup, source: &str) -> Result<Triangles, Error>
     let remap: Vec<u32> = soup.vertices.iter().map(|&p| welder.index(p)).collect();
     let vertices = welder.vertices;
     let mut out = Triangles { vertices, tris: Vec::new(), face_of: Vec::new() };
+    // The welded loop, and the soup's own index at each place of it (for
+    // messages, which should name what the file says).
     let mut ring = Vec::new();
+    let mut names = Vec::new();
     for (f, face) in soup.faces.iter().enumerate() {
         let fail = |message: String| Error::at(source, face.pos, format!("face {f}: {message}"));
         if face.indices.len() < 3 {
             return Err(fail(format!("expected at least 3 vertices, found {}", face.indices.len())));
         }
         ring.clear();
+        names.clear();
         for &i in &face.indices {
             let Some(&w) = remap.get(i as usize) else {
                 return Err(fail(format!(
@@ -98,10 +102,12 @@ pub fn triangulate(soup: &PolygonSoup, source: &str) -> Result<Triangles, Error>
             }
             if ring.last() != Some(&w) {
                 ring.push(w);
+                names.push(i);
             }
         }
         while ring.len() > 1 && ring.first() == ring.last() {
             ring.pop();
+            names.pop();
         }
         let face_index = f as u32;
         match ring.len() {
@@ -111,7 +117,7 @@ pub fn triangulate(soup: &PolygonSoup, source: &str) -> Result<Triangles, Error>
                 out.face_of.push(face_index);
             }
             _ => {
-                let tris = triangulate_polygon(&out.vertices, &ring).map_err(fail)?;
+                let tris = triangulate_polygon(&out.vertices, &ring, &names).map_err(fail)?;
                 out.face_of.extend(std::iter::repeat_n(face_index, tris.len()));
                 out.tris.extend(tris);
             }
@@ -121,8 +127,9 @@ pub fn triangulate(soup: &PolygonSoup, source: &str) -> Result<Triangles, Error>
 }
 
 /// Triangulates one polygon of four or more distinct consecutive vertices,
-/// returning triangles wound like `ring`, or what is wrong with it.
-fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>, String> {
+/// returning triangles wound like `ring`, or what is wrong with it (naming
+/// vertices by `names`, the soup's indices for the places of `ring`).
+fn triangulate_polygon(vertices: &[DVec3], ring: &[u32], names: &[u32]) -> Result<Vec<[u32; 3]>, String> {
     // Scale into the unit box around the polygon: the Newell sum and the
     // projected coordinates then neither overflow nor underflow.
     let pts: Vec<DVec3> = ring.iter().map(|&i| vertices[i as usize]).collect();
@@ -148,18 +155,18 @@ fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>
 
     let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::new();
     let mut handles = Vec::with_capacity(n);
-    // Original vertex index of each spade vertex; spade merges points that
+    // The place in `ring` of each spade vertex; spade merges points that
     // project to the same position, which this must notice.
-    let mut index_of: Vec<u32> = Vec::with_capacity(n);
+    let mut place_of: Vec<usize> = Vec::with_capacity(n);
     for (k, &p) in flat.iter().enumerate() {
-        let h = cdt.insert(p).map_err(|e| format!("vertex {} cannot be triangulated: {e:?}", ring[k]))?;
-        if h.index() == index_of.len() {
-            index_of.push(ring[k]);
-        } else if index_of[h.index()] != ring[k] {
+        let h = cdt.insert(p).map_err(|e| format!("vertex {} cannot be triangulated: {e:?}", names[k]))?;
+        if h.index() == place_of.len() {
+            place_of.push(k);
+        } else if ring[place_of[h.index()]] != ring[k] {
             return Err(format!(
                 "vertices {} and {} coincide in the face's plane (the face folds onto itself)",
-                index_of[h.index()],
-                ring[k]
+                names[place_of[h.index()]],
+                names[k]
             ));
         }
         handles.push(h);
@@ -175,8 +182,8 @@ fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>
         if !cdt.can_add_constraint(a, b) {
             return Err(format!(
                 "intersects itself: its edge from vertex {} to vertex {} crosses another of its edges",
-                ring[k],
-                ring[(k + 1) % n]
+                names[k],
+                names[(k + 1) % n]
             ));
         }
         cdt.add_constraint(a, b);
@@ -194,7 +201,7 @@ fn triangulate_polygon(vertices: &[DVec3], ring: &[u32]) -> Result<Vec<[u32; 3]>
         }
         // Spade lists an inner face's vertices counter-clockwise, as the
         // polygon runs in this projection.
-        let [h0, h1, h2] = face.vertices().map(|h| index_of[h.fix().index()]);
+        let [h0, h1, h2] = face.vertices().map(|h| ring[place_of[h.fix().index()]]);
         tris.push([h0, h1, h2]);
         let [p0, p1, p2] = face.positions();
         kept_area += robust::orient2d(coord(p0), coord(p1), coord(p2)) / 2.0;
@@ -330,6 +337,18 @@ mod tests {
         let (pos, m) = message(triangulate(&s, "b"));
         assert_eq!(pos, SourcePos::new(1, 1));
         assert!(m.starts_with("face 0: intersects itself"), "{m}");
+    }
+
+    #[test]
+    fn messages_name_the_soups_own_indices() {
+        // Vertex 4 repeats vertex 0 and is welded to it, but the file said 4.
+        let s = soup(
+            &[[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]],
+            &[&[4, 1, 2, 3]],
+        );
+        let m = message(triangulate(&s, "n")).1;
+        assert!(m.contains("from vertex 2 to vertex 3") || m.contains("from vertex 4 to vertex 1"), "{m}");
+        assert!(!m.contains("vertex 0"), "{m}");
     }
 
     #[test]
