@@ -206,6 +206,12 @@ fn malformed_ascii_stl_is_located() {
         (format!("{STL_HEAD}  vertex 1 0"), pos(5, 13), "expected a coordinate, found end of file"),
         ("solid x\nfacet normal 0 0 1\n inner loop\n".into(), pos(3, 2), "expected `outer`, found `inner`"),
         ("solid x\nfacet 0 0 1\n".into(), pos(2, 7), "expected `normal`, found `0`"),
+        (
+            "solid x\nfacet normal 0 0\nouter loop\n".into(),
+            pos(3, 1),
+            "expected a normal component (a number), found `outer`",
+        ),
+        ("solid x\nfacet normal nan nan nan\n".into(), pos(3, 1), "expected `outer`, found end of file"),
         ("hello world\n".into(), pos(1, 1), "expected `solid`, found `hello`"),
         ("solid x\nendsolid x\nfoo\n".into(), pos(3, 1), "expected `solid`, found `foo`"),
         ("solid x\n\n  foo\n".into(), pos(3, 3), "expected `facet` or `endsolid`, found `foo`"),

@@ -192,8 +192,12 @@ fn parse_stl_ascii(text: &str, source: &str) -> Result<PolygonSoup, Error> {
             let pos = t.pos;
             toks.keyword(source, "normal")?;
             for _ in 0..3 {
-                // The stored normal is not used, but it must be there.
-                toks.require(source, "a normal component")?;
+                // The stored normal is not used (any number, even NaN, will
+                // do), but it must be there.
+                let t = toks.require(source, "a normal component")?;
+                if t.text.parse::<f64>().is_err() {
+                    return Err(t.expected(source, "a normal component (a number)"));
+                }
             }
             toks.keyword(source, "outer")?;
             toks.keyword(source, "loop")?;
