@@ -15,6 +15,12 @@
 //! defined everywhere off the surface, and the solid is where it is not
 //! zero. A mesh turned inside out as a whole (negative signed volume, as
 //! OpenSCAD's clockwise `polyhedron` faces give) is turned outward.
+//!
+//! The steps are [`read::read_mesh_file`] (or one of the `parse_*`
+//! functions), [`triangulate::triangulate`], [`topology::check`] and
+//! [`topology::require_solid`] (all in [`from_soup`] and [`load_file`]);
+//! each error names the file and the line and column of the face or token
+//! at fault.
 
 use std::path::Path;
 
