@@ -142,6 +142,17 @@ pub enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Write a model as a closed triangle mesh (binary STL), by dual contouring of its ray spans.
+    ExportMesh {
+        /// A .ron, .scad or .csg model.
+        model: PathBuf,
+        /// The .stl file to write (default: the model's name with .stl, here).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Cells along the longest side of the model's bounds (2 to 2048).
+        #[arg(long, default_value_t = crate::export::mesh::DEFAULT_RESOLUTION)]
+        resolution: u32,
+    },
     /// Rays per second of ray classification on the reference workloads.
     Bench {
         /// Image width for the primary rays.
@@ -282,6 +293,11 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         }
         Some(Command::ExportPov { scene, output }) => {
             write_text(output.as_deref(), &crate::export::pov::to_pov(&load_scene(&scene)?)?, out)
+        }
+        Some(Command::ExportMesh { model, output, resolution }) => {
+            let output = output.unwrap_or_else(|| crate::export::mesh::default_output(&model));
+            let line = crate::export::mesh::export_stl(&load_solid(&model)?, resolution, &output)?;
+            writeln!(out, "{line}").map_err(stdout_err)
         }
         Some(Command::Bench { width, height, runs, model }) => {
             run_bench(width, height, runs, model.as_deref(), out)

@@ -24,6 +24,7 @@ use std::fmt;
 
 use glam::DVec3;
 
+pub mod mesh;
 pub mod pov;
 pub mod scad;
 
