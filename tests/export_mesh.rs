@@ -309,16 +309,18 @@ fn resolution_table() {
         let s = load_solid(&path).expect("load");
         let exact = s.volume(1e-6);
         println!("{name}: volume {} ± {:.1e} ({:.2} s)", exact.volume, exact.error_bound, exact.seconds);
-        println!("| resolution | triangles | volume rel. error | seconds | non-manifold edges | pinched vertices |");
+        println!(
+            "| resolution | triangles | volume rel. error (signed) | seconds | non-manifold edges | pinched vertices |"
+        );
         println!("|---:|---:|---:|---:|---:|---:|");
         for r in [16, 32, 64, 128, 256] {
             let mesh = mesh_solid(&s, r).expect("mesh");
             let v = mesh_volume(mesh.triangle_points());
             let topo = topology(&mesh);
             println!(
-                "| {r} | {} | {:.2e} | {:.3} | {} | {} |",
+                "| {r} | {} | {:+.2e} | {:.3} | {} | {} |",
                 mesh.triangles.len(),
-                (v - exact.volume).abs() / exact.volume,
+                (v - exact.volume) / exact.volume,
                 mesh.stats.seconds,
                 topo.shared,
                 topo.pinched

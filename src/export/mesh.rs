@@ -55,10 +55,11 @@
 //!
 //! **Work.** Rays are cast in parallel (rayon), rows of lines per task, and
 //! edges, vertices and triangles are found in parallel per corner plane.
-//! Nothing recurses. Memory is linear in the number of sign changes (about
-//! 130 bytes per sign-changing edge, for the edge, its share of a vertex
-//! and its two triangles), plus the span ends of every grid line (three
-//! grid slices of line headers).
+//! Nothing recurses. Memory is linear in the number of sign changes (the
+//! edges with their Hermite data, the vertices and the triangles: a peak of
+//! about 90 bytes per triangle, 685 MB for the 7.9 million triangles of
+//! `bracket.scad` at resolution 1024), plus the span ends of every grid
+//! line (three grid slices of line headers).
 //!
 //! ```
 //! use raycsg::csg::Solid;
@@ -90,8 +91,8 @@ pub const DEFAULT_RESOLUTION: u32 = 128;
 /// The coarsest resolution: two cells still hold an inside corner.
 pub const MIN_RESOLUTION: u32 = 2;
 /// The finest resolution. Reason: memory grows with the square of the
-/// resolution (about 130 bytes per sign-changing edge; a sphere at 2048
-/// has some 20 million), and so does the file.
+/// resolution (about 90 bytes per triangle; a sphere at 2048 has some 40
+/// million triangles), and so does the file (50 bytes per triangle).
 pub const MAX_RESOLUTION: u32 = 2048;
 
 /// Singular values of the QEF's normal matrix below this fraction of the
@@ -446,7 +447,7 @@ fn layer_cells(grid: &Grid, k: u32, planes: &[PlaneEdges]) -> Vec<(u32, usize, u
     cells
 }
 
-fn edge_of<'p>(planes: &'p [PlaneEdges], tag: usize, n: usize) -> &'p Edge {
+fn edge_of(planes: &[PlaneEdges], tag: usize, n: usize) -> &Edge {
     let p = &planes[tag >> 1];
     if tag & 1 == 0 { &p.xy[n] } else { &p.z[n] }
 }
@@ -534,11 +535,9 @@ fn symmetric_eigen(mut a: [[f64; 3]; 3]) -> ([f64; 3], DMat3) {
                 row[p] = c * kp - s * kq;
                 row[q] = s * kp + c * kq;
             }
-            for k in 0..3 {
-                let (pk, qk) = (a[p][k], a[q][k]);
-                a[p][k] = c * pk - s * qk;
-                a[q][k] = s * pk + c * qk;
-            }
+            let (row_p, row_q) = (a[p], a[q]);
+            a[p] = std::array::from_fn(|k| c * row_p[k] - s * row_q[k]);
+            a[q] = std::array::from_fn(|k| s * row_p[k] + c * row_q[k]);
             for row in &mut v {
                 let (kp, kq) = (row[p], row[q]);
                 row[p] = c * kp - s * kq;
@@ -567,7 +566,10 @@ pub fn mesh_solid(solid: &Solid, resolution: u32) -> Result<Mesh> {
     }
     let b = solid.bounds();
     if b.is_empty() {
-        return Err(Error::Usage(format!("{}: the solid is empty: there is nothing to mesh", solid.source())));
+        return Err(Error::Usage(format!(
+            "{}: the solid is empty: there is nothing to mesh",
+            solid.source()
+        )));
     }
     // The bounds are grown by the tolerance; the grid is laid on the solid's own.
     let tol = solid.tolerance().linear;
@@ -591,7 +593,10 @@ pub fn mesh_solid(solid: &Solid, resolution: u32) -> Result<Mesh> {
     u32::try_from(vertices.len()).map_err(|_| too_big(resolution))?;
     let vertex = |c: [u32; 3]| -> u32 {
         let l = &layers[c[2] as usize];
-        let at = l.keys.binary_search(&(c[0] + n[0] * c[1])).expect("every cell around a sign change has a vertex");
+        let at = l
+            .keys
+            .binary_search(&(c[0] + n[0] * c[1]))
+            .expect("every cell around a sign change has a vertex");
         first[c[2] as usize] + at as u32
     };
     let triangles: Vec<[u32; 3]> = planes
@@ -724,7 +729,8 @@ mod tests {
     #[test]
     fn three_planes_meet_at_their_corner() {
         let corner = DVec3::new(0.3, 0.7, 0.2);
-        let planes = [(corner + DVec3::Y * 0.1, DVec3::X), (corner, DVec3::Y), (corner - DVec3::X * 0.2, DVec3::Z)];
+        let planes =
+            [(corner + DVec3::Y * 0.1, DVec3::X), (corner, DVec3::Y), (corner - DVec3::X * 0.2, DVec3::Z)];
         let (v, clamped) = place_vertex(&planes, DVec3::ZERO, DVec3::ONE);
         assert!(!clamped);
         assert!(v.distance(corner) < 1e-15, "{v}");
