@@ -122,6 +122,26 @@ fn surface_distance_above(solid: &Solid, p: DVec3, dirs: &[DVec3]) -> f64 {
     best
 }
 
+/// Triangles that face against the surface they stand for (folds, the
+/// usual sign of a self-intersection): the kernel's normal at the nearest
+/// crossing of the line through the centroid along the triangle's normal
+/// points the other way. Degenerate triangles are not counted.
+fn flipped_triangles(solid: &Solid, mesh: &Mesh) -> usize {
+    mesh.triangle_points()
+        .filter(|&[a, b, c]| {
+            let Some(n) = (b - a).cross(c - a).try_normalize() else { return false };
+            let ray = Ray::new((a + b + c) / 3.0, n);
+            let spans = solid.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
+            let nearest = spans
+                .as_slice()
+                .iter()
+                .flat_map(|s| [s.enter, s.exit])
+                .min_by(|x, y| x.t.abs().total_cmp(&y.t.abs()));
+            nearest.is_some_and(|h| solid.normal(&ray, &h).dot(n) < 0.0)
+        })
+        .count()
+}
+
 /// The shapes with closed-form volumes, as OpenSCAD text.
 fn shapes() -> Vec<(&'static str, &'static str, f64)> {
     vec![
@@ -201,8 +221,13 @@ fn meshes_are_closed_and_manifold() {
 fn meshes_face_outwards() {
     // A closed mesh facing inwards has negative volume.
     for (name, text, _) in shapes() {
-        let mesh = mesh_solid(&solid(text), 16).expect("mesh");
-        assert!(mesh_volume(mesh.triangle_points()) > 0.0, "{name}");
+        let s = solid(text);
+        for r in [16, 64] {
+            let mesh = mesh_solid(&s, r).expect("mesh");
+            assert!(mesh_volume(mesh.triangle_points()) > 0.0, "{name}");
+            // And every triangle faces the way the surface it stands for does.
+            assert_eq!(flipped_triangles(&s, &mesh), 0, "{name} at {r}");
+        }
     }
 }
 
@@ -266,6 +291,40 @@ fn boxes_are_reproduced_exactly() {
 }
 
 #[test]
+fn faces_on_corner_planes_are_exact() {
+    // The notch's faces lie exactly on planes of grid corners at 16
+    // (corners at odd multiples of 1/16): corners on the surface are
+    // decided by the half-open spans, and the QEF still finds every corner.
+    let s = solid("difference() { cube(2); translate([0.9375, 0.9375, 0.9375]) cube(2); }");
+    let mesh = mesh_solid(&s, 16).expect("mesh");
+    let v = mesh_volume(mesh.triangle_points());
+    let exact = 8.0 - 1.0625f64.powi(3);
+    assert!((v - exact).abs() <= 1e-9 * exact, "{v} vs {exact}");
+    assert!(topology(&mesh).is_closed_manifold());
+    assert_eq!(mesh.stats.inconsistent_edges, 0);
+}
+
+#[test]
+fn far_from_the_origin_the_mesh_is_the_same() {
+    let near = solid("rotate([10, 20, 30]) cube([1, 2, 3]);");
+    let far = solid("translate([1e6, -1e6, 3e6]) rotate([10, 20, 30]) cube([1, 2, 3]);");
+    let (a, b) = (mesh_solid(&near, 64).expect("mesh"), mesh_solid(&far, 64).expect("mesh"));
+    assert_eq!(a.triangles.len(), b.triangles.len());
+    let (va, vb) = (mesh_volume(a.triangle_points()), mesh_volume(b.triangle_points()));
+    assert!((va - vb).abs() <= 1e-8 * va, "{va} vs {vb}");
+    // A rotated box loses a little at edges no cell sees both faces of.
+    assert!((va - 6.0).abs() <= 1e-3 * 6.0, "{va}");
+    // Closed, and the same topology; near its acute sections (a plane
+    // through a box corner cuts a sharp triangle) cells see two sheets, so
+    // even this mesh has a few non-manifold edges (10 of them).
+    let (ta, tb) = (topology(&a), topology(&b));
+    println!("rotated box: {ta:?}, far from the origin: {tb:?}");
+    assert_eq!(ta, tb);
+    assert_eq!(tb.unmatched, 0);
+    assert!(tb.shared <= 20, "{tb:?}");
+}
+
+#[test]
 fn bad_resolutions_and_empty_solids_are_errors() {
     let s = solid("sphere(r = 1);");
     for r in [0, 1, 2049] {
@@ -288,8 +347,9 @@ fn csg_scenes_mesh_closed() {
             let mesh = mesh_solid(&s, r).expect("mesh");
             let topo = topology(&mesh);
             println!(
-                "{name} R {r}: {} triangles, {} inconsistent edges, {} clamped, {topo:?}",
+                "{name} R {r}: {} triangles, {} flipped, {} inconsistent edges, {} clamped, {topo:?}",
                 mesh.triangles.len(),
+                flipped_triangles(&s, &mesh),
                 mesh.stats.inconsistent_edges,
                 mesh.stats.clamped
             );
@@ -310,20 +370,21 @@ fn resolution_table() {
         let exact = s.volume(1e-6);
         println!("{name}: volume {} ± {:.1e} ({:.2} s)", exact.volume, exact.error_bound, exact.seconds);
         println!(
-            "| resolution | triangles | volume rel. error (signed) | seconds | non-manifold edges | pinched vertices |"
+            "| resolution | triangles | volume rel. error (signed) | seconds | non-manifold edges | pinched vertices | flipped triangles |"
         );
-        println!("|---:|---:|---:|---:|---:|---:|");
+        println!("|---:|---:|---:|---:|---:|---:|---:|");
         for r in [16, 32, 64, 128, 256] {
             let mesh = mesh_solid(&s, r).expect("mesh");
             let v = mesh_volume(mesh.triangle_points());
             let topo = topology(&mesh);
             println!(
-                "| {r} | {} | {:+.2e} | {:.3} | {} | {} |",
+                "| {r} | {} | {:+.2e} | {:.3} | {} | {} | {} |",
                 mesh.triangles.len(),
                 (v - exact.volume) / exact.volume,
                 mesh.stats.seconds,
                 topo.shared,
-                topo.pinched
+                topo.pinched,
+                flipped_triangles(&s, &mesh)
             );
         }
     }
@@ -398,13 +459,13 @@ fn cli_rejects_bad_input() {
     for r in ["1", "4096"] {
         let out = run(&dir, &["export-mesh", "ball.scad", "--resolution", r]);
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "resolution {r} accepted");
+        assert_eq!(out.status.code(), Some(1), "resolution {r}");
         assert!(stderr.contains("resolution") && stderr.contains(r), "{stderr}");
         assert!(!dir.0.join("ball.stl").exists());
     }
     let out = run(&dir, &["export-mesh", "missing.scad"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    assert_eq!(out.status.code(), Some(1));
     assert!(stderr.contains("missing.scad"), "{stderr}");
     std::fs::write(dir.0.join("bad.scad"), "sphere(r = );").expect("write the model");
     let out = run(&dir, &["export-mesh", "bad.scad"]);
