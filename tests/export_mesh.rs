@@ -414,16 +414,24 @@ fn run(dir: &Dir, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_raycsg")).args(args).current_dir(&dir.0).output().expect("run raycsg")
 }
 
-/// The triangles of a binary STL, after checking its size against its count.
+/// The triangles of a binary STL, after checking its size against its
+/// count, and each stored normal against the triangle's winding.
 fn read_stl(bytes: &[u8]) -> Vec<[DVec3; 3]> {
     assert!(bytes.len() >= 84, "{} bytes", bytes.len());
+    assert!(!bytes.starts_with(b"solid"), "a binary STL must not look like an ASCII one");
     let n = u32::from_le_bytes(bytes[80..84].try_into().expect("4 bytes")) as usize;
     assert_eq!(bytes.len(), 84 + 50 * n, "{n} triangles");
     let f = |at: usize| f64::from(f32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes")));
+    let vec = |at: usize| DVec3::new(f(at), f(at + 4), f(at + 8));
     (0..n)
         .map(|t| {
-            let base = 84 + 50 * t + 12;
-            [0, 1, 2].map(|k| DVec3::new(f(base + 12 * k), f(base + 12 * k + 4), f(base + 12 * k + 8)))
+            let base = 84 + 50 * t;
+            let [a, b, c] = [1, 2, 3].map(|k| vec(base + 12 * k));
+            let winding = (b - a).cross(c - a);
+            if winding.length() > 1e-9 {
+                assert!(vec(base).dot(winding) > 0.0, "triangle {t}: the normal disagrees with the winding");
+            }
+            [a, b, c]
         })
         .collect()
 }
@@ -467,6 +475,12 @@ fn cli_rejects_bad_input() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr.contains("missing.scad"), "{stderr}");
+    std::fs::write(dir.0.join("empty.scad"), "intersection() { sphere(1); translate([5, 0, 0]) sphere(1); }")
+        .expect("write the model");
+    let out = run(&dir, &["export-mesh", "empty.scad"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("empty"));
+    assert!(!dir.0.join("empty.stl").exists());
     std::fs::write(dir.0.join("bad.scad"), "sphere(r = );").expect("write the model");
     let out = run(&dir, &["export-mesh", "bad.scad"]);
     assert!(!out.status.success());
