@@ -7,6 +7,9 @@
 //! with Rust's shortest round-trip formatting, so every `f64` reads back
 //! exactly.
 //!
+//! [`mesh`] writes a solid as a binary STL triangle mesh for 3D printing,
+//! by dual contouring of its own ray spans.
+//!
 //! ```
 //! use raycsg::csg::Solid;
 //! use raycsg::export::scad::to_scad;
