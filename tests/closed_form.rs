@@ -335,9 +335,9 @@ fn self_difference_is_empty_for_every_primitive() {
     for (name, prim) in every_primitive() {
         for &(how, deg, axis, shift) in &placements {
             let whole = translate(shift).unwrap() * rotate_axis(deg, axis).unwrap();
-            let a = leaf(prim, whole);
+            let a = leaf(prim.clone(), whole);
             let mut nested = placed(
-                &leaf(prim, rotate_axis(deg * 2.0 / 3.0, axis).unwrap()),
+                &leaf(prim.clone(), rotate_axis(deg * 2.0 / 3.0, axis).unwrap()),
                 rotate_axis(deg / 3.0, axis).unwrap(),
             );
             nested = placed(&nested, translate(shift).unwrap());
@@ -364,7 +364,7 @@ fn self_difference_is_empty_for_every_primitive() {
 /// Two unit cubes sharing the face x = 1.
 fn twin_cubes() -> Model {
     let cube = Primitive::cuboid(DVec3::ONE, false).unwrap();
-    union(&leaf(cube, DAffine3::IDENTITY), &leaf(cube, translate(DVec3::X).unwrap()))
+    union(&leaf(cube.clone(), DAffine3::IDENTITY), &leaf(cube, translate(DVec3::X).unwrap()))
 }
 
 /// Where a ray `o + t d` is inside the box `[0, 2] × [0, 1] × [0, 1]`: the
@@ -427,7 +427,7 @@ fn rotated_union_of_boxes_sharing_a_face_is_one_span() {
 /// tangent at `c + r u`.
 fn touching_spheres(r: f64, c: DVec3, u: DVec3) -> Model {
     let ball = Primitive::sphere(r).unwrap();
-    union(&leaf(ball, translate(c).unwrap()), &leaf(ball, translate(c + u * (2.0 * r)).unwrap()))
+    union(&leaf(ball.clone(), translate(c).unwrap()), &leaf(ball, translate(c + u * (2.0 * r)).unwrap()))
 }
 
 /// Touching pairs: centre, line of centres, radius. Two along axes, one
@@ -582,13 +582,13 @@ fn tangent_ray_in_general_position_has_no_span() {
 #[test]
 fn ray_in_a_rotated_face_plane_keeps_its_span() {
     let cube = Primitive::cuboid(DVec3::ONE, false).unwrap();
-    let upright = solid_of(cube, DAffine3::IDENTITY);
+    let upright = solid_of(cube.clone(), DAffine3::IDENTITY);
     assert_spans(&upright, &Ray::new(DVec3::new(-1.0, 0.0, 0.5), DVec3::X), &[(1.0, 2.0)]);
     let mut wrong = Vec::new();
     for k in 0..40 {
         let deg = 7.0 + 9.3 * f64::from(k);
         let turn = rotate_axis(deg, DVec3::new(1.0, 2.0, 3.0)).unwrap();
-        let s = solid_of(cube, turn);
+        let s = solid_of(cube.clone(), turn);
         let ray =
             Ray::new(turn.transform_point3(DVec3::new(-1.0, 0.0, 0.5)), turn.transform_vector3(DVec3::X));
         let ends = common::ends(&all_spans(&s, &ray));

@@ -250,7 +250,7 @@ fn union_of_100000_spheres() {
     let ball = Primitive::sphere(1.0).expect("a valid radius");
     for j in 0..NY {
         for i in 0..NX {
-            let mut node = ModelNode::new(NodeKind::Primitive(ball), SourcePos::default());
+            let mut node = ModelNode::new(NodeKind::Primitive(ball.clone()), SourcePos::default());
             node.parent_from_local =
                 DAffine3::from_translation(DVec3::new(3.0 * i as f64, 3.0 * j as f64, 0.0));
             let id = model.push(node);

@@ -45,8 +45,8 @@ fn leaves(m: &Model) -> Vec<(Primitive, DAffine3)> {
     while let Some((i, world_from_parent)) = stack.pop() {
         let node = &m.nodes[i];
         let world_from_local = world_from_parent * node.parent_from_local;
-        if let NodeKind::Primitive(p) = node.kind {
-            out.push((p, world_from_local));
+        if let NodeKind::Primitive(p) = &node.kind {
+            out.push((p.clone(), world_from_local));
         }
         stack.extend(node.children.iter().rev().map(|&c| (c, world_from_local)));
     }
@@ -57,7 +57,7 @@ fn leaves(m: &Model) -> Vec<(Primitive, DAffine3)> {
 fn prim(text: &str) -> Primitive {
     let l = leaves(&parse(text));
     assert_eq!(l.len(), 1, "{text:?}");
-    l[0].0
+    l[0].0.clone()
 }
 
 /// The world transform of the one primitive of `text`.
@@ -188,7 +188,7 @@ fn booleans_and_groups() {
     let m = parse(
         "difference() { cube(); sphere(); cylinder(); } intersection() cube(); group(); render(convexity = 4) union();",
     );
-    let kinds: Vec<_> = root(&m).children.iter().map(|&c| m.nodes[c].kind).collect();
+    let kinds: Vec<_> = root(&m).children.iter().map(|&c| m.nodes[c].kind.clone()).collect();
     assert_eq!(
         kinds,
         [BoolOp::Difference, BoolOp::Intersection, BoolOp::Union, BoolOp::Union].map(NodeKind::Bool)
@@ -303,7 +303,7 @@ fn comments_are_skipped() {
         "// sphere();\n/* cube();\n cube(); */ sphere(/* r = */ 2); // trailing\n/**/cube(/*\n*/1);// end",
     );
     assert_eq!(
-        leaves(&m).iter().map(|l| l.0).collect::<Vec<_>>(),
+        leaves(&m).iter().map(|l| l.0.clone()).collect::<Vec<_>>(),
         [Primitive::Sphere { r: 2.0 }, cuboid([0.0; 3], [1.0; 3])]
     );
     assert_eq!(m.nodes[root(&m).children[1]].pos, SourcePos::new(4, 5));
