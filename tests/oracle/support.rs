@@ -228,7 +228,10 @@ impl SplitMix {
     /// A seed from a name (FNV-1a).
     #[must_use]
     pub fn from_name(name: &str) -> Self {
-        Self(name.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)))
+        Self(
+            name.bytes()
+                .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)),
+        )
     }
 
     /// A number in `[0, 1)`.
@@ -280,7 +283,11 @@ impl Mesh {
         }
         let count = u32::from_le_bytes(bytes[80..84].try_into().expect("four bytes")) as usize;
         if bytes.len() != 84 + 50 * count {
-            return Err(format!("a binary STL of {count} triangles has {} bytes, not {}", 84 + 50 * count, bytes.len()));
+            return Err(format!(
+                "a binary STL of {count} triangles has {} bytes, not {}",
+                84 + 50 * count,
+                bytes.len()
+            ));
         }
         let f = |at: usize| f64::from(f32::from_le_bytes(bytes[at..at + 4].try_into().expect("four bytes")));
         let triangles = (0..count)
