@@ -223,6 +223,17 @@ fn check_tree(oracle: &mut Oracle, stats: &mut Stats, model: &Model) -> Result<(
         stats.max_rel_diff = stats.max_rel_diff.max(diff / mesh.abs());
     }
     stats.max_diff_over_allowed = stats.max_diff_over_allowed.max(diff / allowed);
+    println!(
+        "tree {:>3}: {:>2} leaves, raycsg {:.12e} ± {:.1e} ({:.1} s), manifold3d {mesh:.12e} ± {est:.1e} ({:.1} s), \
+         {} of {POINTS_PER_TREE} points",
+        stats.trees,
+        s.leaves().len(),
+        v.volume,
+        v.error_bound,
+        v.seconds,
+        num(&answer["seconds"]),
+        certain.len()
+    );
     let mut problems = Vec::new();
     // Written so that a NaN fails.
     if !(diff <= allowed) {
@@ -278,12 +289,8 @@ fn random_trees_agree_with_manifold() {
         check(&model);
     } else {
         let cases = std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(CASES);
-        let config = Config {
-            cases,
-            failure_persistence: None,
-            rng_seed: RngSeed::Fixed(SEED),
-            ..Config::default()
-        };
+        let config =
+            Config { cases, failure_persistence: None, rng_seed: RngSeed::Fixed(SEED), ..Config::default() };
         // Every tree is checked and every failure reported, rather than the
         // first one shrunk: each shrinking step costs seconds, and the
         // trees are small enough to read.

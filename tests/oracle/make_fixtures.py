@@ -154,7 +154,16 @@ def write_meshes(request, directory, segments):
     at a grazing angle the result's mesh can be farther than that from the
     exact result's surface: the bound is per leaf.)"""
     os.makedirs(directory, exist_ok=True)
-    index = {"segments": segments, "meshes": []}
+    index = {
+        "about": "manifold3d meshes of the trees of oracle_volumes.json, written by "
+                 "tests/oracle/make_fixtures.py --meshes; triangles counter-clockwise seen from outside. "
+                 "tessellation_error bounds how far each leaf's mesh lies from that leaf's true surface "
+                 "(world units; 0 for boxes): a point farther than it from every leaf surface is classified "
+                 "by the mesh as by the exact solid. Near edges where surfaces meet at grazing angles the "
+                 "mesh of the result can be farther than that from the exact result's surface.",
+        "segments": segments,
+        "meshes": [],
+    }
     for item in request["trees"]:
         name = item["name"]
         solid = build(item["tree"], segments)
