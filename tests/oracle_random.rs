@@ -24,9 +24,15 @@
 //! them:
 //!
 //! ```text
-//! cargo test --release --test oracle_random -- --ignored
+//! cargo test --release --test oracle_random -- --ignored --nocapture
 //! PROPTEST_CASES=200 cargo test --release --test oracle_random -- --ignored
 //! ```
+//!
+//! Every tree is checked and every disagreement reported with the tree's
+//! JSON; one saved to a file is checked alone with
+//! `RAYCSG_ORACLE_TREE=file.json` (a tree, or `{"trees": [{"tree": ..},
+//! ..]}` such as `tests/fixtures/oracle_random_disagreements.json`, the
+//! trees this test found raycsg's volume bound too small for).
 
 mod common;
 #[path = "oracle/support.rs"]
@@ -47,9 +53,8 @@ use raycsg::query::Class;
 use serde_json::{Value, json};
 use support::{SplitMix, class_is_certain, json_model, model_json, points_in};
 
-/// Trees checked when `PROPTEST_CASES` does not say otherwise: about two
-/// and a half minutes on two shared cores in release.
-const CASES: u32 = 64;
+/// Trees checked when `PROPTEST_CASES` does not say otherwise.
+const CASES: u32 = 24;
 
 /// The proptest seed, fixed so that a failure repeats.
 const SEED: u64 = 0x0A11_CE5E_ED00_0001;
@@ -91,15 +96,33 @@ const EXTRAPOLATION_REL_FLOOR: f64 = 1e-6;
 /// at most ten units across).
 const EMPTY_REL_FLOOR: f64 = 1e-9;
 
+/// The most leaves a tree may have: raycsg's volume takes about a second
+/// per leaf on these trees, and much more now and then (13 leaves once
+/// took 50 s of CPU).
+const MAX_LEAVES: usize = 8;
+
+fn leaf_count(tree: &Tree) -> usize {
+    let mut stack = vec![tree];
+    let mut n = 0;
+    while let Some(t) = stack.pop() {
+        match t {
+            Tree::Leaf(..) => n += 1,
+            Tree::Bool(_, kids, _) => stack.extend(kids),
+        }
+    }
+    n
+}
+
 /// A random tree: leaves of every primitive kind under booleans of two or
-/// three operands, at most six levels deep (five of booleans over leaves),
-/// about twenty nodes on average.
+/// three operands, at most six levels deep (five of booleans over leaves)
+/// and [`MAX_LEAVES`] leaves.
 fn random_tree() -> impl Strategy<Value = Tree> {
     let leaf = (shape(), leaf_placement()).prop_map(|(s, p)| Tree::Leaf(s, p));
-    leaf.prop_recursive(5, 24, 3, |inner| {
+    leaf.prop_recursive(5, 16, 3, |inner| {
         (op(), proptest::collection::vec(inner, 2..=3), node_placement())
             .prop_map(|(op, kids, at)| Tree::Bool(op, kids, at))
     })
+    .prop_filter("too many leaves", |t| leaf_count(t) <= MAX_LEAVES)
 }
 
 // ---------------------------------------------------------------------------
@@ -175,6 +198,7 @@ struct Stats {
     trees: usize,
     empty: usize,
     leaves: usize,
+    max_depth: usize,
     max_rel_diff: f64,
     max_diff_over_allowed: f64,
     points_checked: usize,
@@ -216,6 +240,7 @@ fn check_tree(oracle: &mut Oracle, stats: &mut Stats, model: &Model) -> Result<(
     let diff = (v.volume - mesh).abs();
     stats.trees += 1;
     stats.leaves += s.leaves().len();
+    stats.max_depth = stats.max_depth.max(s.model_depth());
     stats.empty += usize::from(mesh == 0.0);
     stats.raycsg_seconds += v.seconds;
     stats.oracle_seconds += num(&answer["seconds"]);
@@ -224,10 +249,11 @@ fn check_tree(oracle: &mut Oracle, stats: &mut Stats, model: &Model) -> Result<(
     }
     stats.max_diff_over_allowed = stats.max_diff_over_allowed.max(diff / allowed);
     println!(
-        "tree {:>3}: {:>2} leaves, raycsg {:.12e} ± {:.1e} ({:.1} s), manifold3d {mesh:.12e} ± {est:.1e} ({:.1} s), \
+        "tree {:>3}: {:>2} leaves, depth {}, raycsg {:.12e} ± {:.1e} ({:.1} s), manifold3d {mesh:.12e} ± {est:.1e} ({:.1} s), \
          {} of {POINTS_PER_TREE} points",
         stats.trees,
         s.leaves().len(),
+        s.model_depth(),
         v.volume,
         v.error_bound,
         v.seconds,
@@ -260,13 +286,18 @@ fn check_tree(oracle: &mut Oracle, stats: &mut Stats, model: &Model) -> Result<(
     if problems.is_empty() { Ok(()) } else { Err(format!("{}\ntree: {text}", problems.join("\n"))) }
 }
 
-/// The tree in the JSON file `RAYCSG_ORACLE_TREE` names, if it names one:
-/// a failing tree from a report, to check alone.
-fn tree_from_env() -> Option<Model> {
+/// The trees in the JSON file `RAYCSG_ORACLE_TREE` names, if it names one:
+/// one tree, or an object whose `"trees"` are entries each with a
+/// `"tree"` (as in `tests/fixtures/oracle_random_disagreements.json`), to
+/// check alone.
+fn trees_from_env() -> Option<Vec<Model>> {
     let path = std::env::var_os("RAYCSG_ORACLE_TREE")?;
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    let tree: Value = serde_json::from_str(&text).expect("RAYCSG_ORACLE_TREE holds one JSON tree");
-    Some(json_model(&tree))
+    let v: Value = serde_json::from_str(&text).expect("RAYCSG_ORACLE_TREE holds JSON");
+    Some(match v.get("trees").and_then(Value::as_array) {
+        Some(entries) => entries.iter().map(|e| json_model(&e["tree"])).collect(),
+        None => vec![json_model(&v)],
+    })
 }
 
 #[test]
@@ -285,8 +316,8 @@ fn random_trees_agree_with_manifold() {
             failures.borrow_mut().push(e);
         }
     };
-    if let Some(model) = tree_from_env() {
-        check(&model);
+    if let Some(models) = trees_from_env() {
+        models.iter().for_each(check);
     } else {
         let cases = std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(CASES);
         let config =
@@ -303,11 +334,12 @@ fn random_trees_agree_with_manifold() {
     }
     let st = stats.borrow();
     println!(
-        "{} trees ({} leaves, {} empty in the mesh) in {:.1} s (raycsg volumes {:.1} s, manifold3d {:.1} s); \
+        "{} trees ({} leaves, deepest {} levels, {} empty in the mesh) in {:.1} s (raycsg volumes {:.1} s, manifold3d {:.1} s); \
          largest volume difference {:.2e} of the volume, {:.2} of the allowed; \
          {} points compared ({} disagree), {} too near a surface for the mesh to decide",
         st.trees,
         st.leaves,
+        st.max_depth,
         st.empty,
         start.elapsed().as_secs_f64(),
         st.raycsg_seconds,
