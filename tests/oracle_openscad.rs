@@ -8,9 +8,9 @@
 //! by `openscad` as binary STL, and compared with raycsg:
 //!
 //! - the volume: raycsg's `Solid::volume` with its error bound against the
-//!   mesh volumes at `$fn` = 16, 32 and 64, extrapolated in 1/n²;
+//!   mesh volumes at `$fn` = 32, 64 and 128, extrapolated in 1/n²;
 //! - the class of random points far enough from every leaf surface for
-//!   the 64-segment mesh to decide, against its winding number.
+//!   the 128-segment mesh to decide, against its winding number.
 //!
 //! This checks the exporter as well as the kernel: a transform written
 //! wrongly, a primitive's parameters swapped or a boolean's operands
@@ -56,8 +56,9 @@ const TREES: [&str; 12] = [
 
 /// The `$fn` of the meshes, each twice the last: the volume is
 /// extrapolated from the last two, its error estimated from the first two.
-/// Modest, since CGAL's booleans are slow.
-const FN: [u32; 3] = [16, 32, 64];
+/// Modest, since CGAL's booleans are slow (the thin shell takes 14 s at
+/// 128, the whole test about a minute and a half on two cores).
+const FN: [u32; 3] = [32, 64, 128];
 
 /// The relative tolerance raycsg's volume is asked for.
 const VOLUME_REL_TOL: f64 = 1e-6;
@@ -70,9 +71,9 @@ const POINTS_PER_TREE: usize = 48;
 ///
 /// Reason: the estimate vanishes for trees of boxes (every mesh is exact)
 /// and can pass through zero where two primitives' errors cancel. The
-/// residual 1/n⁴ term is then what is left; at (32, 64) it is about 3e-4
-/// of a unit sphere (8.6e-8 at (256, 512), measured, times 8⁴), but in
-/// that case the estimate, from (16, 32), is about fifteen times the
+/// residual 1/n⁴ term is then what is left; at (64, 128) it is about 2e-5
+/// of a unit sphere (8.6e-8 at (256, 512), measured, times 4⁴), but in
+/// that case the estimate, from (32, 64), is about fifteen times the
 /// residual and covers it. 1e-6 is for the polyhedral trees, where CGAL's
 /// arithmetic is exact and only the STL's rounding (counted separately)
 /// moves the volume.
