@@ -174,8 +174,8 @@ fn compare(dir: &Path, name: &str, tree: &Value) -> Result<Outcome, String> {
     let allowed = v.error_bound + est + rounding + EXTRAPOLATION_REL_FLOOR * best.abs();
     let diff = (v.volume - best).abs();
     let mut failures = Vec::new();
-    // Written so that a NaN fails.
-    if !(diff <= allowed) {
+    let agree = diff <= allowed; // false for a NaN
+    if !agree {
         failures.push(format!(
             "{name}: raycsg {} ± {:e}, OpenSCAD {best} ± {est:e} (+ {rounding:e} rounding; V($fn) = {volumes:?}): \
              differ by {diff:e} > {allowed:e}\n{}",

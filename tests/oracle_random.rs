@@ -261,8 +261,8 @@ fn check_tree(oracle: &mut Oracle, stats: &mut Stats, model: &Model) -> Result<(
         certain.len()
     );
     let mut problems = Vec::new();
-    // Written so that a NaN fails.
-    if !(diff <= allowed) {
+    let agree = diff <= allowed; // false for a NaN
+    if !agree {
         problems.push(format!(
             "volumes disagree: raycsg {} ± {:e}, manifold3d {mesh} ± {est:e} (V(n) = {}): \
              differ by {diff:e} > {allowed:e}",
