@@ -315,7 +315,7 @@ fn special_variables_are_ignored() {
         "$fn = 32; $fa = 12; $fs = 2; $t = 0.5; sphere($fn = 64, r = 2); union($fn = 3) { $fn = 8; cube($fa = 1, 2); }",
     );
     assert_eq!(
-        leaves(&m).iter().map(|l| l.0).collect::<Vec<_>>(),
+        leaves(&m).iter().map(|l| l.0.clone()).collect::<Vec<_>>(),
         [Primitive::Sphere { r: 2.0 }, cuboid([0.0; 3], [2.0; 3])]
     );
 }
@@ -581,6 +581,7 @@ fn params(p: &Primitive) -> (&'static str, Vec<f64>) {
         Primitive::Cuboid { min, max } => [min.to_array(), max.to_array()].concat(),
         Primitive::Cylinder { r, z0, z1 } => vec![r, z0, z1],
         Primitive::Cone { r0, r1, z0, z1 } => vec![r0, r1, z0, z1],
+        Primitive::Mesh(ref m) => m.vertices().iter().flat_map(|v| v.to_array()).collect(),
     };
     (p.kind_name(), v)
 }

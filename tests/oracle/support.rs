@@ -41,6 +41,7 @@ fn primitive_json(p: &Primitive) -> Value {
         }
         Primitive::Cylinder { r, z0, z1 } => json!({"prim": "cylinder", "r": r, "z0": z0, "z1": z1}),
         Primitive::Cone { r0, r1, z0, z1 } => json!({"prim": "cone", "r0": r0, "r1": r1, "z0": z0, "z1": z1}),
+        Primitive::Mesh(_) => unreachable!("the oracle trees are built from analytic primitives"),
     }
 }
 
@@ -182,7 +183,8 @@ pub fn tessellation_error(l: &Leaf, segments: f64) -> f64 {
     let radius = match l.prim {
         Primitive::Sphere { r } | Primitive::Cylinder { r, .. } => r,
         Primitive::Cone { r0, r1, .. } => r0.max(r1),
-        Primitive::Cuboid { .. } => return 0.0,
+        // Both sides read the same polyhedron.
+        Primitive::Cuboid { .. } | Primitive::Mesh(_) => return 0.0,
     };
     // The Frobenius norm bounds the largest stretch of the frame.
     let m = l.world_from_local.matrix3;
