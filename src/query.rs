@@ -94,6 +94,37 @@ const CLIMB_START: f64 = 1.0 / 16.0;
 const CLIMB_END: f64 = 1e-9;
 /// Discovery points closer than this fraction of the extent are merged.
 const HINT_SPACING: f64 = 1e-3;
+/// Besides the ends of each primitive's cross-section in a row, samples
+/// are taken these fractions of the section's width inside them: a sliver
+/// at an end is found if it is wider than the smallest.
+const SECTION_END_OFFSETS: [f64; 3] = [1e-2, 1e-4, 1e-6];
+/// Bisection steps that find a cross-section's end (each halves an angle
+/// of at most π: 64 steps reach the f64 resolution of the angle).
+const SECTION_END_STEPS: usize = 64;
+
+/// The point of a convex leaf's cross-section by the plane `y = y0`
+/// farthest along `s` x (s = ±1), or `None` if the plane misses the leaf.
+///
+/// The section's tangent there runs along z, so the leaf's supporting
+/// plane at that point has a normal `(s cos θ, sin θ, 0)`; the support
+/// point's y grows with θ, and bisection on θ finds the one in the plane.
+fn section_end(leaf: &Leaf, y0: f64, s: f64) -> Option<DVec3> {
+    let at = |theta: f64| leaf.support(DVec3::new(s * theta.cos(), theta.sin(), 0.0));
+    let (mut lo, mut hi) = (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
+    if !(at(lo).y <= y0 && y0 <= at(hi).y) {
+        return None;
+    }
+    for _ in 0..SECTION_END_STEPS {
+        let mid = 0.5 * (lo + hi);
+        if at(mid).y < y0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let p = at(0.5 * (lo + hi));
+    Some(DVec3::new(p.x, y0, p.z))
+}
 
 impl Solid {
     /// Classifies a point as inside, outside or on the boundary.
@@ -353,8 +384,27 @@ impl Solid {
                     lines.iter().filter(|l| l.2 <= y && y <= l.3).map(|l| (l.0, l.1)).collect();
                 x_hints.extend(on_lines.iter().map(|l| l.0));
                 let heights = heights.chain(on_lines.iter().map(|l| l.1));
+                // Where each primitive's cross-section ends in x: a sliver
+                // of one primitive left by another (A − B where B nearly
+                // covers A) holds an end of A's section, and a hole an end
+                // of B's. Those ends are sampled, and rays across the row
+                // run through them.
+                let mut ends_z: Vec<f64> = Vec::new();
+                for l in leaves
+                    .iter()
+                    .filter(|l| l.prim.is_convex() && l.bounds.min.y <= y && y <= l.bounds.max.y)
+                    .take(MAX_CLIMB_LEAVES)
+                {
+                    let (Some(lo), Some(hi)) = (section_end(l, y, -1.0), section_end(l, y, 1.0)) else {
+                        continue;
+                    };
+                    let w = hi.x - lo.x;
+                    x_hints.extend([lo.x, hi.x]);
+                    x_hints.extend(SECTION_END_OFFSETS.iter().flat_map(|f| [lo.x + f * w, hi.x - f * w]));
+                    ends_z.extend([lo.z, hi.z]);
+                }
                 let mut across_rays = 0;
-                for z in heights.chain(spine_z.iter().copied()) {
+                for z in heights.chain(spine_z.iter().copied()).chain(ends_z) {
                     across_rays += 1;
                     self.span_marks(&Ray::new(DVec3::new(b.min.x - ext.x, y, z), DVec3::X), 0, &mut x_hints);
                 }

@@ -22,6 +22,8 @@
 //! ```
 
 mod common;
+#[path = "oracle/support.rs"]
+mod support;
 
 use std::f64::consts::PI;
 use std::io::Write;
@@ -38,6 +40,7 @@ use raycsg::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
 use raycsg::query::Class;
 use raycsg::transform::{from_rows, mirror, rotate_xyz, scale, translate};
 use serde_json::{Value, json};
+use support::{SplitMix, class_is_certain, model_json, same_tree, tessellation_error};
 
 /// The relative tolerance raycsg's volume is asked for.
 const VOLUME_REL_TOL: f64 = 1e-6;
@@ -62,78 +65,12 @@ const EXTRAPOLATION_REL_FLOOR: f64 = 1e-6;
 /// (`contains_segments` in the corpus, checked when it is read).
 const CONTAINS_SEGMENTS: f64 = 256.0;
 
-/// How far a tessellated curved primitive may be from its true surface, in
-/// units of `R π² / n²` (R its largest radius, n the segment count).
-///
-/// Reason: an inscribed polygon with n sides is `R (1 − cos(π/n)) ≈
-/// R π² / (2 n²)` inside its circle. manifold3d's sphere is a subdivided
-/// octahedron whose triangles are up to about twice as wide as 2π/n near
-/// the octant centres, and a triangle's centre sinks `θ² R / 6` for an edge
-/// angle θ, about `2.7 R π² / n²`. Ten covers both with room to spare; the
-/// cost is only that fewer points are checked.
-const TESSELLATION_SAGITTA_UNITS: f64 = 10.0;
-
 /// Random points drawn per tree for the classification check.
 const POINTS_PER_TREE: usize = 48;
 
 // ---------------------------------------------------------------------------
 // Model → oracle JSON
 // ---------------------------------------------------------------------------
-
-/// The 12 numbers of `a` as a row-major 3×4 matrix.
-fn matrix_rows(a: &DAffine3) -> Vec<f64> {
-    let (m, t) = (a.matrix3, a.translation);
-    (0..3).flat_map(|i| [m.x_axis[i], m.y_axis[i], m.z_axis[i], t[i]]).collect()
-}
-
-fn primitive_json(p: &Primitive) -> Value {
-    match *p {
-        Primitive::Sphere { r } => json!({"prim": "sphere", "r": r}),
-        Primitive::Cuboid { min, max } => {
-            json!({"prim": "cuboid", "min": min.to_array(), "max": max.to_array()})
-        }
-        Primitive::Cylinder { r, z0, z1 } => json!({"prim": "cylinder", "r": r, "z0": z0, "z1": z1}),
-        Primitive::Cone { r0, r1, z0, z1 } => json!({"prim": "cone", "r0": r0, "r1": r1, "z0": z0, "z1": z1}),
-        Primitive::Mesh(_) => unreachable!("the corpus trees are built from analytic primitives"),
-    }
-}
-
-/// `model` in the oracle's JSON tree format, built without recursion: the
-/// nodes are listed parents first, then converted children first.
-///
-/// # Panics
-/// If the model has no root (the trees here always have one).
-fn model_json(model: &Model) -> Value {
-    let root = model.root.expect("the trees here have a root");
-    let mut order = vec![root];
-    let mut i = 0;
-    while i < order.len() {
-        order.extend_from_slice(&model.nodes[order[i]].children);
-        i += 1;
-    }
-    let mut done: Vec<Option<Value>> = vec![None; model.nodes.len()];
-    for &n in order.iter().rev() {
-        let node = &model.nodes[n];
-        let mut v = match &node.kind {
-            NodeKind::Primitive(p) => primitive_json(p),
-            NodeKind::Bool(op) => {
-                let op = match op {
-                    BoolOp::Union => "union",
-                    BoolOp::Intersection => "intersection",
-                    BoolOp::Difference => "difference",
-                };
-                let kids: Vec<Value> =
-                    node.children.iter().map(|&c| done[c].clone().expect("children come first")).collect();
-                json!({"op": op, "children": kids})
-            }
-        };
-        if node.parent_from_local != DAffine3::IDENTITY {
-            v["matrix"] = json!(matrix_rows(&node.parent_from_local));
-        }
-        done[n] = Some(v);
-    }
-    done[root].take().expect("the root was converted")
-}
 
 // ---------------------------------------------------------------------------
 // The named trees
@@ -308,21 +245,6 @@ fn named_trees() -> Vec<(&'static str, Model)> {
 // Random points
 // ---------------------------------------------------------------------------
 
-/// A small deterministic generator (SplitMix64), so that the points sent to
-/// the oracle can be made again without it.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn unit(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// [`POINTS_PER_TREE`] points in the solid's box grown by a tenth.
 fn points_for(name: &str, s: &Solid) -> Vec<[f64; 3]> {
     let seed = name
@@ -338,30 +260,6 @@ fn points_for(name: &str, s: &Solid) -> Vec<[f64; 3]> {
             (lo + size * u).to_array()
         })
         .collect()
-}
-
-/// How far the leaf's tessellation at `segments` may be from its surface,
-/// in world units (zero for a box, whose mesh is exact).
-fn tessellation_error(l: &Leaf, segments: f64) -> f64 {
-    let radius = match l.prim {
-        Primitive::Sphere { r } | Primitive::Cylinder { r, .. } => r,
-        Primitive::Cone { r0, r1, .. } => r0.max(r1),
-        // Both sides read the same polyhedron.
-        Primitive::Cuboid { .. } | Primitive::Mesh(_) => return 0.0,
-    };
-    // The Frobenius norm bounds the largest stretch of the frame.
-    let m = l.world_from_local.matrix3;
-    let stretch = (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt();
-    TESSELLATION_SAGITTA_UNITS * radius * stretch * (PI / segments).powi(2)
-}
-
-/// Whether every leaf surface is so far from `p` that the mesh at
-/// [`CONTAINS_SEGMENTS`] must classify it as the exact solid does. Each
-/// leaf's mesh lies within its tessellation error of its surface, so a
-/// point farther than that from every surface is inside each meshed leaf
-/// exactly when it is inside the leaf, and so in the boolean too.
-fn class_is_certain(s: &Solid, p: DVec3) -> bool {
-    s.leaves().iter().all(|l| l.surface_distance_bound(p) > tessellation_error(l, CONTAINS_SEGMENTS))
 }
 
 // ---------------------------------------------------------------------------
@@ -397,38 +295,6 @@ fn entry<'a>(corpus: &'a Value, name: &str, model: &Model) -> &'a Value {
         model_json(model)
     );
     e
-}
-
-/// Numbers in a tree may come back from the corpus an ulp or two away:
-/// serde_json's default float parser does not always round correctly.
-const TREE_NUMBER_REL: f64 = 1e-15;
-
-/// Whether two JSON trees are equal, numbers within [`TREE_NUMBER_REL`].
-fn same_tree(a: &Value, b: &Value) -> bool {
-    let mut stack = vec![(a, b)];
-    while let Some((a, b)) = stack.pop() {
-        match (a, b) {
-            (Value::Number(x), Value::Number(y)) => {
-                let (x, y) = (x.as_f64().unwrap_or(f64::NAN), y.as_f64().unwrap_or(f64::NAN));
-                // Written so that a NaN counts as different.
-                let close = (x - y).abs() <= TREE_NUMBER_REL * x.abs().max(y.abs());
-                if !close {
-                    return false;
-                }
-            }
-            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => stack.extend(x.iter().zip(y)),
-            (Value::Object(x), Value::Object(y)) if x.len() == y.len() => {
-                for (k, v) in x {
-                    let Some(w) = y.get(k) else { return false };
-                    stack.push((v, w));
-                }
-            }
-            (Value::Array(_) | Value::Object(_) | Value::Number(_), _) => return false,
-            _ if a != b => return false,
-            _ => {}
-        }
-    }
-    true
 }
 
 fn num(v: &Value) -> f64 {
@@ -542,7 +408,7 @@ fn points_agree_with_manifold() {
         assert_eq!(points.len(), inside.len(), "{name}: one class per point");
         for (p, inside) in points.iter().zip(inside) {
             let p = DVec3::new(num(&p[0]), num(&p[1]), num(&p[2]));
-            if !class_is_certain(&s, p) {
+            if !class_is_certain(&s, p, CONTAINS_SEGMENTS, 0.0) {
                 skipped += 1;
                 continue;
             }
@@ -738,18 +604,6 @@ fn ray_crossings_agree_with_manifold_meshes() {
 // Live: manifold3d through Python
 // ---------------------------------------------------------------------------
 
-/// Why the oracle cannot run here, if it cannot.
-fn oracle_missing() -> Option<String> {
-    match Command::new("python3").args(["-c", "import manifold3d, numpy"]).output() {
-        Err(e) => Some(format!("python3 not runnable: {e}")),
-        Ok(o) if !o.status.success() => Some(format!(
-            "python3 cannot import manifold3d and numpy: {}",
-            String::from_utf8_lossy(&o.stderr).trim()
-        )),
-        Ok(_) => None,
-    }
-}
-
 /// The corpus, computed afresh by `tests/oracle/make_fixtures.py`.
 fn compute_corpus() -> Value {
     let trees: Vec<Value> = named_trees()
@@ -782,7 +636,7 @@ const LIVE_REL: f64 = 1e-9;
 #[test]
 #[ignore = "needs python3 with manifold3d and numpy; run with -- --ignored"]
 fn live_manifold_matches_corpus() {
-    if let Some(why) = oracle_missing() {
+    if let Some(why) = support::manifold_missing() {
         println!("skipped: {why} (pip install manifold3d numpy)");
         return;
     }

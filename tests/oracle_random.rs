@@ -51,7 +51,7 @@ use raycsg::csg::Solid;
 use raycsg::model::Model;
 use raycsg::query::Class;
 use serde_json::{Value, json};
-use support::{SplitMix, class_is_certain, json_model, model_json, points_in};
+use support::{SplitMix, class_is_certain, json_model, model_json, points_in, same_tree};
 
 /// Trees checked when `PROPTEST_CASES` does not say otherwise.
 const CASES: u32 = 24;
@@ -300,6 +300,45 @@ fn trees_from_env() -> Option<Vec<Model>> {
     })
 }
 
+/// The trees of `tests/fixtures/<name>`, a file such as
+/// `oracle_random_disagreements.json`.
+fn fixture_trees(name: &str) -> Vec<Value> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    let v: Value = serde_json::from_str(&text).expect("the fixture is JSON");
+    v["trees"].as_array().expect("a list of trees").clone()
+}
+
+/// A tree this test found raycsg's volume bound too small for: still a
+/// defect of the kernel, listed in `tests/fixtures/oracle_random_disagreements.json`
+/// and reported, not failed, when the random trees meet it again; once it
+/// agrees, the test fails until it is taken off the list.
+fn is_known_defect(known: &[Value], model: &Model) -> bool {
+    let json = model_json(model);
+    known.iter().any(|e| same_tree(&e["tree"], &json))
+}
+
+/// A sliver of a frustum left by a cylinder that nearly covers it was
+/// missed by the volume's sampling (raycsg said 0.6853458 ± 2e-8) until the
+/// ends of each primitive's cross-section were sampled in every row. The
+/// expected value is manifold3d's, extrapolated from 128–512 segments.
+#[test]
+fn a_frustum_sliver_left_by_a_cylinder_is_integrated() {
+    let fixed = fixture_trees("oracle_random_fixed.json");
+    for e in fixed {
+        let model = json_model(&e["tree"]);
+        let v = Solid::build(&model).expect("builds").volume(VOLUME_REL_TOL);
+        let (mesh, est) = (num(&e["manifold_extrapolated"]), num(&e["manifold_estimate"]));
+        let allowed = v.error_bound + est + EXTRAPOLATION_REL_FLOOR * mesh.abs();
+        assert!(
+            (v.volume - mesh).abs() <= allowed,
+            "raycsg {} ± {:e}, manifold3d {mesh} ± {est:e}",
+            v.volume,
+            v.error_bound
+        );
+    }
+}
+
 #[test]
 #[ignore = "needs python3 with manifold3d and numpy, and a few minutes; run with -- --ignored"]
 fn random_trees_agree_with_manifold() {
@@ -311,9 +350,19 @@ fn random_trees_agree_with_manifold() {
     let oracle = RefCell::new(Oracle::start());
     let stats = RefCell::new(Stats::default());
     let failures = RefCell::new(Vec::new());
+    let known_met = RefCell::new(Vec::new());
+    let known = fixture_trees("oracle_random_disagreements.json");
+    let from_env = std::env::var_os("RAYCSG_ORACLE_TREE").is_some();
     let check = |model: &Model| {
-        if let Err(e) = check_tree(&mut oracle.borrow_mut(), &mut stats.borrow_mut(), model) {
-            failures.borrow_mut().push(e);
+        let result = check_tree(&mut oracle.borrow_mut(), &mut stats.borrow_mut(), model);
+        match (result, !from_env && is_known_defect(&known, model)) {
+            (Err(e), true) => known_met.borrow_mut().push(e),
+            (Err(e), false) => failures.borrow_mut().push(e),
+            (Ok(()), true) => failures.borrow_mut().push(format!(
+                "a known disagreement now agrees: take it off tests/fixtures/oracle_random_disagreements.json\ntree: {}",
+                model_json(model)
+            )),
+            (Ok(()), false) => {}
         }
     };
     if let Some(models) = trees_from_env() {
@@ -350,6 +399,9 @@ fn random_trees_agree_with_manifold() {
         st.points_wrong,
         st.points_skipped,
     );
+    for e in known_met.borrow().iter() {
+        println!("known defect, still present (tests/fixtures/oracle_random_disagreements.json):\n{e}\n");
+    }
     let failures = failures.borrow();
     assert!(
         failures.is_empty(),

@@ -219,6 +219,38 @@ pub fn max_tessellation_error(s: &Solid, segments: f64) -> f64 {
     s.leaves().iter().map(|l| tessellation_error(l, segments)).fold(0.0, f64::max)
 }
 
+/// Numbers in a tree may come back from the corpus an ulp or two away:
+/// serde_json's default float parser does not always round correctly.
+pub const TREE_NUMBER_REL: f64 = 1e-15;
+
+/// Whether two JSON trees are equal, numbers within [`TREE_NUMBER_REL`].
+pub fn same_tree(a: &Value, b: &Value) -> bool {
+    let mut stack = vec![(a, b)];
+    while let Some((a, b)) = stack.pop() {
+        match (a, b) {
+            (Value::Number(x), Value::Number(y)) => {
+                let (x, y) = (x.as_f64().unwrap_or(f64::NAN), y.as_f64().unwrap_or(f64::NAN));
+                // Written so that a NaN counts as different.
+                let close = (x - y).abs() <= TREE_NUMBER_REL * x.abs().max(y.abs());
+                if !close {
+                    return false;
+                }
+            }
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => stack.extend(x.iter().zip(y)),
+            (Value::Object(x), Value::Object(y)) if x.len() == y.len() => {
+                for (k, v) in x {
+                    let Some(w) = y.get(k) else { return false };
+                    stack.push((v, w));
+                }
+            }
+            (Value::Array(_) | Value::Object(_) | Value::Number(_), _) => return false,
+            _ if a != b => return false,
+            _ => {}
+        }
+    }
+    true
+}
+
 // ---------------------------------------------------------------------------
 // Random points
 // ---------------------------------------------------------------------------
