@@ -186,6 +186,43 @@ pub fn sphere_union(n: usize) -> Model {
     m
 }
 
+/// A unit sphere as a closed triangle mesh of `8 n²` triangles (`n` rings
+/// of `2n` segments between the poles), as one mesh leaf: how the cost of a
+/// mesh ray grows with its size (the BVH keeps it near logarithmic).
+///
+/// # Panics
+/// If `n < 2`.
+#[must_use]
+pub fn mesh_sphere(n: usize) -> Model {
+    assert!(n >= 2, "a mesh sphere needs two rings at least");
+    use std::f64::consts::{PI, TAU};
+    let seg = 2 * n;
+    let mut v = vec![DVec3::Z, DVec3::NEG_Z];
+    for k in 1..n {
+        let (s, c) = (PI * k as f64 / n as f64).sin_cos();
+        v.extend((0..seg).map(|i| {
+            let (sa, ca) = (TAU * i as f64 / seg as f64).sin_cos();
+            DVec3::new(s * ca, s * sa, c)
+        }));
+    }
+    let at = |ring: usize, i: usize| (2 + (ring - 1) * seg + i % seg) as u32;
+    let mut t = Vec::new();
+    for i in 0..seg {
+        t.push([0, at(1, i), at(1, i + 1)]);
+        t.push([1, at(n - 1, i + 1), at(n - 1, i)]);
+        for ring in 1..n - 1 {
+            t.push([at(ring, i), at(ring + 1, i), at(ring + 1, i + 1)]);
+            t.push([at(ring, i), at(ring + 1, i + 1), at(ring, i + 1)]);
+        }
+    }
+    let faces = (0..t.len() as u32).collect();
+    let mesh = crate::mesh::trimesh::TriMesh::new(v, t, faces).expect("a closed sphere mesh");
+    let mut m = Model::new(format!("mesh sphere of {} triangles", 8 * n * n));
+    let prim = Primitive::Mesh(crate::model::MeshRef(std::sync::Arc::new(mesh)));
+    m.root = Some(m.push(ModelNode::new(NodeKind::Primitive(prim), SourcePos::default())));
+    m
+}
+
 /// The camera used for the sphere unions: looking at the cube from outside.
 pub const SPHERES_CAMERA: BenchCamera =
     BenchCamera { eye: DVec3::new(2.5, -4.0, 2.0), look_at: DVec3::ZERO, up: DVec3::Z, hfov_deg: 40.0 };
