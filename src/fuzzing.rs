@@ -16,6 +16,19 @@
 //!   along every ray the spans must be regular, agree with the reversed ray
 //!   and with windowed evaluation, have entry normals facing the ray, and
 //!   have midpoints that do not classify as `out`.
+//! * [`mesh`]: the first byte picks a mesh format (STL, OFF, OBJ) and
+//!   whether non-manifold edges are allowed; the rest is the file. The
+//!   readers never panic, and their errors name the file and a line that
+//!   exists; a soup that reads has faces of at least three indices in range
+//!   and finite coordinates. A mesh that builds within the kernel's
+//!   coordinate range has a finite, positive volume, and every ray through
+//!   it (through the bounds' centre along the axes and diagonals, exactly
+//!   through vertices, along edges and across triangles) crosses it as often
+//!   inwards as outwards, flags every crossing alike relative to its facet's
+//!   normal (where the normal is decisive), gives sorted, disjoint spans,
+//!   and where a span's midpoint is certainly off the surface, its winding
+//!   number, counted along the ray and along two other directions, agrees
+//!   and is not zero.
 
 use std::fmt::Write as _;
 
@@ -24,16 +37,27 @@ use glam::DVec3;
 use crate::csg::Solid;
 use crate::error::Error;
 use crate::load::{Format, parse_model};
+use crate::mesh::read::{MAX_FILE_COORD, parse_obj, parse_off, parse_stl};
+use crate::mesh::trimesh::{Crossing, MeshSpan, TriMesh};
+use crate::mesh::{PolygonSoup, from_soup};
 use crate::model::{Model, NodeKind};
 use crate::query::Class;
 use crate::ray::Ray;
 use crate::scene::scad::parse_scad;
 use crate::span::SpanList;
+use crate::tol::{MAX_COORD, MIN_SIZE, Tolerance};
 
 /// The file name the targets give their inputs.
 const SCAD_NAME: &str = "fuzz.scad";
 /// The file name the RON target gives its inputs.
 const RON_NAME: &str = "fuzz.ron";
+
+/// The file names the mesh target gives its inputs, by format.
+const STL_NAME: &str = "fuzz.stl";
+/// See [`STL_NAME`].
+const OFF_NAME: &str = "fuzz.off";
+/// See [`STL_NAME`].
+const OBJ_NAME: &str = "fuzz.obj";
 
 /// Probes closer than this many ray tolerances to a span end are not
 /// compared: near a tangency a rounding-level change of a surface moves the
@@ -92,6 +116,228 @@ pub fn classify(data: &[u8]) {
             );
         }
     }
+}
+
+/// A mesh file after a selector byte: `selector & 0x7f` modulo 3 picks
+/// STL, OFF or OBJ (text formats must be UTF-8), and bit `0x80` allows
+/// non-manifold edges. See the module docs for what is checked.
+///
+/// # Panics
+/// If a reader or the mesh builder panics, or an invariant is broken.
+pub fn mesh(data: &[u8]) {
+    let Some((&selector, file)) = data.split_first() else { return };
+    let allow_non_manifold = selector & 0x80 != 0;
+    let (name, read) = match (selector & 0x7f) % 3 {
+        0 => (STL_NAME, parse_stl(file, STL_NAME)),
+        format => {
+            let Ok(text) = std::str::from_utf8(file) else { return };
+            if format == 1 {
+                (OFF_NAME, parse_off(text, OFF_NAME))
+            } else {
+                (OBJ_NAME, parse_obj(text, OBJ_NAME))
+            }
+        }
+    };
+    let text = String::from_utf8_lossy(file);
+    let soup = match read {
+        Ok(soup) => soup,
+        Err(e) => return check_error(&e, &text, name),
+    };
+    check_soup(&soup, &text);
+    match from_soup(&soup, allow_non_manifold, name) {
+        Ok(m) => check_mesh(&m, fnv1a(file), &text),
+        Err(e) => check_error(&e, &text, name),
+    }
+}
+
+/// FNV-1a, to draw the rays of [`mesh`] from its input.
+fn fnv1a(data: &[u8]) -> u64 {
+    data.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+}
+
+/// Faces of at least three indices, in range; finite coordinates within
+/// the readers' limit.
+fn check_soup(soup: &PolygonSoup, text: &str) {
+    for v in &soup.vertices {
+        assert!(
+            v.is_finite() && v.abs().max_element() <= MAX_FILE_COORD,
+            "the reader kept the vertex {v}\n{text:?}"
+        );
+    }
+    for (k, f) in soup.faces.iter().enumerate() {
+        assert!(f.indices.len() >= 3, "face {k} has {} indices\n{text:?}", f.indices.len());
+        assert!(
+            f.indices.iter().all(|&i| (i as usize) < soup.vertices.len()),
+            "face {k} has an index out of range: {:?} of {} vertices\n{text:?}",
+            f.indices,
+            soup.vertices.len()
+        );
+    }
+}
+
+/// Directions of the second and third lines through a span's midpoint:
+/// not parallel to each other, to an axis, to a diagonal or to the edge of
+/// a grid mesh, so that no face plane of a small file contains them.
+const WINDING_DIRS: [DVec3; 2] =
+    [DVec3::new(0.314_159, 0.271_828, 1.0), DVec3::new(-0.702_913, 1.0, 0.161_803)];
+
+/// At most this many span midpoints per ray have their winding counted.
+const MAX_MIDPOINTS: usize = 4;
+
+/// The invariants of a mesh that built; see the module docs.
+fn check_mesh(m: &TriMesh, seed: u64, text: &str) {
+    let b = m.bounds();
+    let tol = Tolerance::for_bounds(&b);
+    // Beyond these the solid would be refused when the model is built, and
+    // the crossing tests may overflow or underflow: only not panicking is
+    // promised.
+    if b.is_empty() || tol.max_coord > MAX_COORD || (b.max - b.min).max_element() < MIN_SIZE {
+        return;
+    }
+    let volume = m.volume();
+    assert!(volume.is_finite() && volume > 0.0, "volume {volume} of a mesh in {b:?}\n{text:?}");
+    let (verts, tris) = (m.vertices(), m.triangles());
+    assert!(!verts.is_empty() && !tris.is_empty(), "a mesh without triangles built\n{text:?}");
+
+    let c = b.center();
+    let mut rays: Vec<(DVec3, DVec3)> =
+        [DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE, DVec3::new(1.0, -2.0, 3.0), DVec3::new(-3.0, 1.0, 2.0)]
+            .into_iter()
+            .map(|d| (c, d))
+            .collect();
+    // Corner to corner of the bounds.
+    rays.push((b.min, b.max - b.min));
+    // Exactly through vertices, along the axes, a diagonal and an edge or a
+    // chord to another vertex.
+    let pick = |k: u32, n: usize| (seed.rotate_left(7 * k) % n as u64) as usize;
+    for k in 0..3 {
+        let p = verts[pick(k, verts.len())];
+        let q = verts[pick(k + 3, verts.len())];
+        let [i, j, _] = tris[pick(k + 6, tris.len())];
+        let edge = verts[j as usize] - verts[i as usize];
+        for d in [DVec3::X, DVec3::Y, DVec3::Z, DVec3::new(1.0, 1.0, -1.0), q - p] {
+            rays.push((p, d));
+        }
+        rays.push((verts[i as usize], edge));
+    }
+    // Across triangles, along their normals.
+    for k in 0..2 {
+        let t = pick(k + 9, tris.len());
+        let [a, b2, c2] = tris[t].map(|i| verts[i as usize]);
+        rays.push(((a + b2 + c2) / 3.0, m.normal(t as u32)));
+    }
+    for (o, d) in rays {
+        if d.is_finite() && d != DVec3::ZERO {
+            check_mesh_ray(m, o, d, &tol, text);
+        }
+    }
+}
+
+/// Whether crossing `x` of the line `o + t d` is flagged `enters` exactly
+/// when its facet faces the ray, or `None` when the facet is too close to
+/// parallel to the line for its rounded normal to tell.
+fn facing_agrees(m: &TriMesh, o: DVec3, d: DVec3, x: &Crossing) -> Option<bool> {
+    let corners = m.triangles()[x.tri as usize].map(|i| m.vertices()[i as usize]);
+    let n = m.normal(x.tri);
+    let reach = corners.iter().map(|&v| (v - o).length()).fold(0.0, f64::max);
+    let edge = (0..3).map(|e| (corners[(e + 1) % 3] - corners[e]).length()).fold(0.0, f64::max);
+    // The crossing test shears coordinates relative to the origin, each
+    // rounded by a few ulps of `reach`: it decides the facet's orientation
+    // seen along the ray as exactly as the normal tells it only above this.
+    let facing = n.dot(d.normalize());
+    (facing.abs() > FACING_REL * reach * edge).then_some(x.enters == (facing < 0.0))
+}
+
+/// See [`facing_agrees`]: about 4 500 units of rounding.
+const FACING_REL: f64 = 1e-12;
+
+/// Crossings balance; spans are regular; span midpoints off the surface
+/// have the same, non-zero winding number along three lines.
+///
+/// A crossing enters exactly when its facet faces the ray (wherever the
+/// rounded normal can tell).
+fn check_mesh_ray(m: &TriMesh, o: DVec3, d: DVec3, tol: &Tolerance, text: &str) {
+    let n_tris = m.triangles().len();
+    let ctx = || format!("on the line {o} + t {d}\n{text:?}");
+    let mut xs: Vec<Crossing> = Vec::new();
+    m.crossings(o, d, &mut xs);
+    for x in &xs {
+        assert!(x.t.is_finite() && (x.tri as usize) < n_tris, "bad crossing {x:?} {}", ctx());
+    }
+    for x in &xs {
+        if let Some(agrees) = facing_agrees(m, o, d, x) {
+            assert!(
+                agrees,
+                "crossing {x:?} is flagged against its facet's normal {} {}",
+                m.normal(x.tri),
+                ctx()
+            );
+        }
+    }
+    let enters = xs.iter().filter(|x| x.enters).count();
+    assert_eq!(2 * enters, xs.len(), "{enters} of {} crossings enter {}\n{xs:?}", xs.len(), ctx());
+
+    let mut spans: smallvec::SmallVec<[MeshSpan; 4]> = smallvec::SmallVec::new();
+    m.spans(o, d, &mut spans);
+    assert!(spans.len() <= enters, "{} spans from {enters} entries {}", spans.len(), ctx());
+    for s in &spans {
+        assert!(s.t0.is_finite() && s.t1.is_finite() && s.t0 <= s.t1, "bad span {s:?} {}", ctx());
+        assert!((s.tri0 as usize) < n_tris && (s.tri1 as usize) < n_tris, "bad span {s:?} {}", ctx());
+    }
+    for w in spans.windows(2) {
+        assert!(w[0].t1 <= w[1].t0, "spans out of order: {spans:?} {}", ctx());
+    }
+
+    // A point farther than `gap` from every crossed triangle along the
+    // line's main axis is on a certain side of it, whatever the rounding.
+    let gap = PROBE_MARGIN * tol.for_ray(o);
+    for s in spans.iter().take(MAX_MIDPOINTS) {
+        let p = o + 0.5 * (s.t0 + s.t1) * d;
+        if !p.is_finite() || !(m.distance(p) > gap) {
+            continue;
+        }
+        let Some(along) = winding(m, p, d, &xs, gap) else { continue };
+        assert!(along != 0, "the midpoint {p} of {s:?} has winding number 0 {}", ctx());
+        for d2 in WINDING_DIRS {
+            let mut ys: Vec<Crossing> = Vec::new();
+            m.crossings(p, d2, &mut ys);
+            if let Some(across) = winding(m, p, d2, &ys, gap) {
+                assert_eq!(
+                    along,
+                    across,
+                    "the midpoint {p} of {s:?} has winding number {along} along the line and {across} along {d2} {}",
+                    ctx()
+                );
+            }
+        }
+    }
+}
+
+/// The winding number at `p` from the crossings `xs` of a line through it
+/// along `d`: exits ahead of `p` less entries ahead of it. A crossing is
+/// ahead or behind when its whole triangle is, by more than `gap` along
+/// the main axis of `d`; `None` when one is neither.
+fn winding(m: &TriMesh, p: DVec3, d: DVec3, xs: &[Crossing], gap: f64) -> Option<i32> {
+    let a = d.abs();
+    let k = if a.x >= a.y && a.x >= a.z {
+        0
+    } else if a.y >= a.z {
+        1
+    } else {
+        2
+    };
+    let sign = d[k].signum();
+    let verts = m.vertices();
+    let mut w = 0;
+    for x in xs {
+        let ahead = m.triangles()[x.tri as usize].map(|i| (verts[i as usize][k] - p[k]) * sign);
+        if ahead.iter().all(|&s| s > gap) {
+            w += if x.enters { -1 } else { 1 };
+        } else if !ahead.iter().all(|&s| s < -gap) {
+            return None;
+        }
+    }
+    Some(w)
 }
 
 /// Loads generated text, which must succeed.

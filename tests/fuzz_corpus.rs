@@ -45,6 +45,11 @@ fn classify_corpus() {
     assert!(replay("classify", fuzzing::classify) >= 8, "the classify corpus has its seeds");
 }
 
+#[test]
+fn mesh_corpus() {
+    assert!(replay("mesh", fuzzing::mesh) >= 12, "the mesh corpus has its seeds");
+}
+
 /// Pinned crash inputs of bugs still open: each has its own ignored test
 /// below, and `regressions` skips it until the bug is fixed.
 const OPEN: &[&str] = &[];
@@ -54,7 +59,8 @@ fn regression(name: &str) -> PathBuf {
 }
 
 /// Runs one pinned input through the target its extension names: `.scad`
-/// and `.csg` the OpenSCAD reader, `.ron` the RON reader, `.bin` `classify`.
+/// and `.csg` the OpenSCAD reader, `.ron` the RON reader, `.bin` `classify`,
+/// `.mesh` the mesh readers (selector byte first, see `fuzzing::mesh`).
 fn replay_regression(path: &Path) {
     let data = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     eprintln!("{}", path.display());
@@ -62,7 +68,10 @@ fn replay_regression(path: &Path) {
         Some("scad" | "csg") => fuzzing::scad(&data),
         Some("ron") => fuzzing::ron(&data),
         Some("bin") => fuzzing::classify(&data),
-        _ => panic!("{}: unknown regression kind (expected .scad, .csg, .ron or .bin)", path.display()),
+        Some("mesh") => fuzzing::mesh(&data),
+        _ => {
+            panic!("{}: unknown regression kind (expected .scad, .csg, .ron, .bin or .mesh)", path.display())
+        }
     }
 }
 
@@ -108,6 +117,39 @@ fn classify_point_where_two_cutter_boxes_meet() {
     assert_eq!(solid.classify(DVec3::new(0.5, -0.5, 0.5)), Class::Out);
     assert_eq!(solid.classify(DVec3::ZERO), Class::On, "the origin is on the boundary");
     replay_regression(&regression("classify_point_where_two_cutter_boxes_meet.bin"));
+}
+
+/// Regression (fixed), found while writing `mesh`: every crossing of a
+/// mesh was flagged the wrong way round (`Shear::cross` returned
+/// `enters = su < 0` where a positive edge sign means the facet faces the
+/// ray). Winding numbers came out negated, which left "winding not zero"
+/// unchanged, but the tie-break in `TriMesh::spans` ("entries before exits
+/// at equal t: touching pieces stay joined") then put exits first: two
+/// cubes sharing a face gave two spans meeting at the face instead of one.
+/// The pinned input is that pair (OFF, non-manifold allowed).
+#[test]
+fn mesh_crossings_flag_entries_as_exits() {
+    use glam::DVec3;
+    use raycsg::mesh::from_soup;
+    use raycsg::mesh::read::parse_off;
+    use raycsg::mesh::trimesh::Crossing;
+
+    let path = regression("mesh_crossings_flag_entries_as_exits.mesh");
+    let data = std::fs::read(&path).expect("the pinned input");
+    let text = std::str::from_utf8(&data[1..]).expect("OFF text");
+    let m = from_soup(&parse_off(text, "pair.off").expect("reads"), true, "pair.off").expect("builds");
+    let (o, d) = (DVec3::new(-1.0, 0.25, 0.625), DVec3::X);
+    let mut xs: Vec<Crossing> = Vec::new();
+    m.crossings(o, d, &mut xs);
+    xs.sort_by(|a, b| a.t.total_cmp(&b.t));
+    assert_eq!(xs.iter().map(|x| x.t).collect::<Vec<_>>(), vec![1.0, 2.0, 2.0, 3.0]);
+    for x in &xs {
+        assert_eq!(x.enters, m.normal(x.tri).dot(d) < 0.0, "{x:?} against the normal {}", m.normal(x.tri));
+    }
+    let mut spans = smallvec::SmallVec::new();
+    m.spans(o, d, &mut spans);
+    assert_eq!(spans.iter().map(|s| (s.t0, s.t1)).collect::<Vec<_>>(), vec![(1.0, 3.0)], "{spans:?}");
+    replay_regression(&path);
 }
 
 /// The generator of `classify` writes models both readers accept, and the

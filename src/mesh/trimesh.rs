@@ -97,6 +97,21 @@ impl TriMesh {
     /// If an index is out of range or `face_of` is shorter than `tris`.
     pub fn new(vertices: Vec<DVec3>, mut tris: Vec<[u32; 3]>, face_of: Vec<u32>) -> Result<Self, GeomError> {
         assert!(face_of.len() >= tris.len(), "every triangle needs its face");
+        // Keep only the vertices the triangles use (files may list others),
+        // so that support points and bounds are the surface's.
+        let mut remap = vec![u32::MAX; vertices.len()];
+        let mut used = Vec::new();
+        for t in &mut tris {
+            for i in t.iter_mut() {
+                let r = &mut remap[*i as usize];
+                if *r == u32::MAX {
+                    *r = used.len() as u32;
+                    used.push(vertices[*i as usize]);
+                }
+                *i = *r;
+            }
+        }
+        let vertices = used;
         if tris.is_empty() {
             return Err(GeomError("the mesh has no triangles".into()));
         }
@@ -344,11 +359,14 @@ impl TriMesh {
     }
 }
 
-/// The signed volume of a triangle mesh, by the divergence theorem.
+/// The signed volume of a triangle mesh, by the divergence theorem about
+/// one of its own vertices (about the world origin, a mesh far from it
+/// would lose every digit to cancellation).
 fn signed_volume(v: &[DVec3], tris: &[[u32; 3]]) -> f64 {
+    let r = tris.first().map_or(DVec3::ZERO, |t| v[t[0] as usize]);
     tris.iter()
         .map(|t| {
-            let [a, b, c] = t.map(|i| v[i as usize]);
+            let [a, b, c] = t.map(|i| v[i as usize] - r);
             a.dot(b.cross(c))
         })
         .sum::<f64>()
@@ -420,9 +438,11 @@ impl Shear {
             return None;
         }
         let t = (u * a.2 + v * b.2 + w * c.2) / det;
-        // The ray runs into the sheared plane's +z; a facet whose corners
-        // wind clockwise there faces the ray: it is entered.
-        Some((t, su < 0))
+        // The ray runs along the sheared frame's +z. Positive edge values
+        // put the origin left of c→b, b→a and a→c: (a, b, c) winds
+        // clockwise seen from +z, so the facet's normal points against the
+        // ray, which enters there.
+        Some((t, su > 0))
     }
 }
 
@@ -536,6 +556,55 @@ mod tests {
         let n = m.normal(0);
         let c = m.corners(0).iter().sum::<DVec3>() / 3.0 - DVec3::new(0.5, 1.0, 1.5);
         assert!(n.dot(c) > 0.0, "normals face out");
+    }
+
+    #[test]
+    fn far_from_the_origin_and_with_unused_vertices() {
+        let far = DVec3::new(1e6, -2e6, 3e6);
+        let (mut v, t) = cube(far, far + DVec3::new(1.0, 2.0, 3.0));
+        v.push(DVec3::splat(1e9));
+        let m = mesh(v, t);
+        assert!((m.volume() - 6.0).abs() < 1e-6, "{}", m.volume());
+        assert_eq!(m.vertices().len(), 8);
+        assert_eq!(m.support(DVec3::ONE), far + DVec3::new(1.0, 2.0, 3.0));
+        let n = m.normal(0);
+        let c = m.corners(0).iter().sum::<DVec3>() / 3.0 - (far + DVec3::new(0.5, 1.0, 1.5));
+        assert!(n.dot(c) > 0.0, "normals face out");
+    }
+
+    #[test]
+    fn crossings_say_which_way_they_go() {
+        let (v, t) = cube(DVec3::ZERO, DVec3::ONE);
+        let m = mesh(v, t);
+        for (o, d) in [
+            (DVec3::new(-1.0, 0.3, 0.6), DVec3::X),
+            (DVec3::new(2.0, 0.3, 0.6), DVec3::NEG_X),
+            (DVec3::new(0.3, 0.6, -1.0), DVec3::Z),
+            (DVec3::new(0.3, 0.6, 2.0), DVec3::NEG_Z),
+            (DVec3::new(0.3, -1.0, 0.6), DVec3::new(0.1, 1.0, 0.2)),
+        ] {
+            let mut xs: Vec<Crossing> = Vec::new();
+            m.crossings(o, d, &mut xs);
+            xs.sort_by(|a, b| a.t.total_cmp(&b.t));
+            assert_eq!(xs.iter().map(|x| x.enters).collect::<Vec<_>>(), vec![true, false], "o {o} d {d}");
+            for x in &xs {
+                assert_eq!(x.enters, m.normal(x.tri).dot(d) < 0.0, "entries cross against the normal");
+            }
+        }
+    }
+
+    /// Two cubes sharing a face (non-manifold edges): touching pieces stay
+    /// joined, one span.
+    #[test]
+    fn touching_pieces_give_one_span() {
+        let (mut v, mut t) = cube(DVec3::ZERO, DVec3::ONE);
+        let (v2, t2) = cube(DVec3::X, DVec3::new(2.0, 1.0, 1.0));
+        let base = v.len() as u32;
+        v.extend(v2);
+        t.extend(t2.iter().map(|tri| tri.map(|i| base + i)));
+        let m = mesh(v, t);
+        let s = spans(&m, DVec3::new(-1.0, 0.3, 0.6), DVec3::X);
+        assert!(s.len() == 1 && (s[0].0 - 1.0).abs() < 1e-12 && (s[0].1 - 3.0).abs() < 1e-12, "{s:?}");
     }
 
     #[test]
