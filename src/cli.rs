@@ -599,7 +599,10 @@ fn run_bench(width: u32, height: u32, runs: u32, model: Option<&Path>, out: &mut
         }
     }
     let ball = Solid::build(&parse_model("sphere", "sphere(1);", Format::Scad)?)?;
-    report(bench::primary_rays("analytic sphere", &ball, &bench::SPHERES_CAMERA, width, height, 1, runs), out)?;
+    report(
+        bench::primary_rays("analytic sphere", &ball, &bench::SPHERES_CAMERA, width, height, 1, runs),
+        out,
+    )?;
     for n in [16, 64, 256] {
         let s = Solid::build(&bench::mesh_sphere(n))?;
         let name = format!("mesh sphere, {} tris", 8 * n * n);

@@ -67,7 +67,6 @@ impl Leaf {
     }
 
     /// The spans of a mesh leaf: every interval where the line is inside.
-    #[cold]
     fn mesh_spans(&self, mesh: &TriMesh, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> SpanList {
         let m = &self.local_from_world;
         let o = m.transform_point3(ray.origin);
@@ -76,12 +75,11 @@ impl Leaf {
         let mut local = smallvec::SmallVec::new();
         mesh.spans(o + d * tc, d, &mut local);
         let hit = |t: f64, tri| Hit { t: t + tc, leaf: id, part: Part::Facet(tri), flip: false };
-        let spans = local
-            .iter()
-            .filter(|s| s.t1 + tc >= lo - eps && s.t0 + tc <= hi + eps)
-            .map(|s| Span::new(hit(s.t0, s.tri0), hit(s.t1, s.tri1)))
-            .collect();
-        SpanList::from_unsorted(spans, eps)
+        let spans = local.iter().map(|s| Span::new(hit(s.t0, s.tri0), hit(s.t1, s.tri1))).collect();
+        // Regularized first, so that which ends fuse does not depend on the window.
+        let mut list = SpanList::from_unsorted(spans, eps);
+        list.cull(lo - eps, hi + eps);
+        list
     }
 
     /// The world-space span of `ray` through this convex leaf, if any.

@@ -10,6 +10,7 @@ use crate::integrate::{Pieces, Sample, integrate, integrate_pieces, mix};
 use crate::model::Primitive;
 use crate::ray::Ray;
 use crate::span::{Hit, Part, SpanList};
+use crate::tol::COPLANAR_SIN;
 
 /// Where a point lies relative to a solid.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -102,6 +103,26 @@ const SECTION_END_OFFSETS: [f64; 3] = [1e-2, 1e-4, 1e-6];
 /// of at most π: 64 steps reach the f64 resolution of the angle).
 const SECTION_END_STEPS: usize = 64;
 
+/// Mesh leaves with at most this many triangles have every triangle
+/// sampled in every row of the volume integration (beyond it, their spans'
+/// signatures and the other hints must find them).
+const MESH_HINT_TRIANGLES: usize = 4096;
+
+/// The x of the middle of the segment where the plane `y = y0` cuts a
+/// triangle, if it does.
+fn cut_middle(t: &[DVec3; 3], y0: f64) -> Option<f64> {
+    let mut xs = [0.0; 2];
+    let mut n = 0;
+    for e in 0..3 {
+        let (p, q) = (t[e], t[(e + 1) % 3]);
+        if (p.y < y0) != (q.y < y0) && n < 2 {
+            xs[n] = p.x + (q.x - p.x) * (y0 - p.y) / (q.y - p.y);
+            n += 1;
+        }
+    }
+    (n == 2).then(|| 0.5 * (xs[0] + xs[1]))
+}
+
 /// The point of a convex leaf's cross-section by the plane `y = y0`
 /// farthest along `s` x (s = ±1), or `None` if the plane misses the leaf.
 ///
@@ -122,7 +143,10 @@ fn section_end(leaf: &Leaf, y0: f64, s: f64) -> Option<DVec3> {
             hi = mid;
         }
     }
-    let p = at(0.5 * (lo + hi));
+    // Both ends lie on the supporting plane (on a flat face, at its two
+    // edges): the point between them at y0 is on the section.
+    let (a, c) = (at(lo), at(hi));
+    let p = if c.y > a.y { a.lerp(c, (y0 - a.y) / (c.y - a.y)) } else { 0.5 * (a + c) };
     Some(DVec3::new(p.x, y0, p.z))
 }
 
@@ -273,8 +297,9 @@ impl Solid {
         let zc = b.center().z;
         let leaves = self.leaves();
         let rays = AtomicU64::new(0);
+        let z_ray = |x: f64, y: f64| Ray::new(DVec3::new(x, y, zc), DVec3::Z);
         let line_at = |x: f64, y: f64| -> Sample {
-            let ray = Ray::new(DVec3::new(x, y, zc), DVec3::Z);
+            let ray = z_ray(x, y);
             let spans: SpanList = self.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
             let sig = spans
                 .as_slice()
@@ -288,6 +313,21 @@ impl Solid {
         // meets the primitive. Those points are sampled in every row.
         let spines: Vec<(DVec3, DVec3)> =
             leaves.iter().map(|l| (l.support(DVec3::NEG_Y), l.support(DVec3::Y))).collect();
+        // A mesh is not convex, so its spine proves nothing: its triangles
+        // in world space stand in (up to MESH_HINT_TRIANGLES of them), each
+        // row sampling the middle of every triangle it cuts.
+        let mesh_tris: Vec<[DVec3; 3]> = leaves
+            .iter()
+            .filter_map(|l| match &l.prim {
+                Primitive::Mesh(m) if m.triangles().len() <= MESH_HINT_TRIANGLES => Some((l, m)),
+                _ => None,
+            })
+            .flat_map(|(l, m)| {
+                m.triangles()
+                    .iter()
+                    .map(|t| t.map(|i| l.world_from_local.transform_point3(m.vertices()[i as usize])))
+            })
+            .collect();
         // Booleans can leave a region that no primitive's spine point falls
         // in (a corner of an intersection). Lines along y, inside the
         // solid, find where it is: each line (x, z, [y0, y1]) is a hint for
@@ -344,7 +384,12 @@ impl Solid {
                 lines.extend(y_spans(x, z).iter().map(|&(y0, y1)| (x, z, y0, y1)));
             }
         }
-        let supports: Vec<f64> = spines.iter().flat_map(|(lo, hi)| [lo.y, hi.y]).collect();
+        let mut supports: Vec<f64> = spines.iter().flat_map(|(lo, hi)| [lo.y, hi.y]).collect();
+        // A mesh face perpendicular to y makes the row integral jump at its height.
+        supports.extend(mesh_tris.iter().filter_map(|[a, b, c]| {
+            let n = (*b - *a).cross(*c - *a);
+            (n.x.hypot(n.z) <= COPLANAR_SIN * n.length()).then_some(a.y)
+        }));
         let mut y_hints: Vec<f64> = spines.iter().map(|(lo, hi)| 0.5 * (lo.y + hi.y)).collect();
         y_hints.extend(lines.iter().flat_map(|l| [l.2, 0.5 * (l.2 + l.3), l.3]));
         // The discovery points only need to split the range finely enough to
@@ -359,7 +404,7 @@ impl Solid {
         }
         thinned.extend(supports);
         let y_hints = thinned;
-        let solve = |tol: f64| {
+        let solve = |tol: f64, trail: &[DVec3]| {
             let row = |y: f64| -> Sample {
                 let mut x_hints: Vec<f64> = leaves
                     .iter()
@@ -370,6 +415,7 @@ impl Solid {
                         [l.bounds.min.x, lo.x + (hi.x - lo.x) * s, l.bounds.max.x]
                     })
                     .collect();
+                x_hints.extend(mesh_tris.iter().filter_map(|tri| cut_middle(tri, y)));
                 // Across the row: at uniform heights, and through the spine
                 // point of every primitive the row meets.
                 let spine_z: Vec<f64> = spines
@@ -384,6 +430,17 @@ impl Solid {
                     lines.iter().filter(|l| l.2 <= y && y <= l.3).map(|l| (l.0, l.1)).collect();
                 x_hints.extend(on_lines.iter().map(|l| l.0));
                 let heights = heights.chain(on_lines.iter().map(|l| l.1));
+                // The trail: the nearest points found inside below and above
+                // this row, and the point between them at its height. A horn
+                // of the solid whose cross-section drifts from row to row
+                // (the tip of an intersection) is followed this way.
+                let k = trail.partition_point(|p| p.y < y);
+                let near: Vec<DVec3> = match (k.checked_sub(1).map(|i| trail[i]), trail.get(k).copied()) {
+                    (Some(a), Some(c)) if c.y > a.y => vec![a, c, a.lerp(c, (y - a.y) / (c.y - a.y))],
+                    (a, c) => a.into_iter().chain(c).collect(),
+                };
+                x_hints.extend(near.iter().map(|p| p.x));
+                let heights = heights.chain(near.iter().map(|p| p.z));
                 // Where each primitive's cross-section ends in x: a sliver
                 // of one primitive left by another (A − B where B nearly
                 // covers A) holds an end of A's section, and a hole an end
@@ -422,22 +479,32 @@ impl Solid {
         const COARSE: usize = 24;
         let cell = DVec3::new(ext.x / COARSE as f64, ext.y / COARSE as f64, 0.0);
         let mut coarse = 0.0;
+        // Points found inside, for the trail.
+        let mut trail: Vec<DVec3> = Vec::new();
         for i in 0..COARSE {
             for j in 0..COARSE {
                 let p = b.min + cell * DVec3::new(i as f64 + 0.5, j as f64 + 0.5, 0.0);
-                coarse += line_at(p.x, p.y).value * cell.x * cell.y;
+                let ray = z_ray(p.x, p.y);
+                let spans = self.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
+                coarse += spans.total_len() * cell.x * cell.y;
+                trail.extend(spans.as_slice().iter().map(|s| ray.at(0.5 * (s.enter.t + s.exit.t))));
             }
         }
         rays.fetch_add((COARSE * COARSE) as u64, Ordering::Relaxed);
         let mut target = rel_tol * if coarse > 0.0 { coarse } else { ext.element_product() };
-        let mut e = solve(target);
+        // The points found inside by the coarse estimate, with the ends of
+        // the lines along y (the solid's tips among them), are the trail the
+        // rows follow.
+        trail.extend(lines.iter().flat_map(|l| [DVec3::new(l.0, l.2, l.1), DVec3::new(l.0, l.3, l.1)]));
+        trail.sort_by(|a, b| a.y.total_cmp(&b.y));
+        let mut e = solve(target, &trail);
         // The coarse guess may be off: tighten until the bound meets the request.
         for _ in 0..3 {
             if e.err <= rel_tol * e.value.abs() || e.value == 0.0 {
                 break;
             }
             target = 0.5 * rel_tol * e.value.abs();
-            e = solve(target);
+            e = solve(target, &trail);
         }
         Volume {
             volume: e.value,

@@ -25,7 +25,6 @@ mod common;
 #[path = "oracle/support.rs"]
 mod support;
 
-use std::f64::consts::PI;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -34,7 +33,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{combine, inter, leaf, minus, placed, union};
 use glam::{DAffine3, DVec3};
-use raycsg::csg::{Leaf, Solid};
+use raycsg::csg::Solid;
 use raycsg::error::SourcePos;
 use raycsg::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
 use raycsg::query::Class;
@@ -579,7 +578,7 @@ fn ray_crossings_agree_with_manifold_meshes() {
             for ((e, g), m) in ends.iter().zip(&got).zip(&moves) {
                 let d = (e - g).abs();
                 worst = worst.max(if delta > 0.0 { d / (m - floor).max(floor) } else { 0.0 });
-                if !(d <= *m) {
+                if d.is_nan() || d > *m {
                     failures.push(format!("{name}: {ray:?}: end {e} exact, {g} on the mesh, allowed {m:e}"));
                 }
             }

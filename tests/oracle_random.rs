@@ -318,12 +318,15 @@ fn is_known_defect(known: &[Value], model: &Model) -> bool {
     known.iter().any(|e| same_tree(&e["tree"], &json))
 }
 
-/// A sliver of a frustum left by a cylinder that nearly covers it was
-/// missed by the volume's sampling (raycsg said 0.6853458 ± 2e-8) until the
-/// ends of each primitive's cross-section were sampled in every row. The
-/// expected value is manifold3d's, extrapolated from 128–512 segments.
+/// Trees this test once found raycsg's volume bound too small for, each
+/// against manifold3d's volume extrapolated from 128–512 segments: a sliver
+/// of a frustum left by a cylinder that nearly covers it (raycsg said
+/// 0.6853458 ± 2e-8 until the ends of each primitive's cross-section were
+/// sampled in every row), and the tips of two small intersections whose
+/// rows no hint met (0.0011104315 ± 5e-11 for 0.0011111094, until the rows
+/// followed a trail of points found inside by a first pass).
 #[test]
-fn a_frustum_sliver_left_by_a_cylinder_is_integrated() {
+fn once_missed_volumes_stay_found() {
     let fixed = fixture_trees("oracle_random_fixed.json");
     for e in fixed {
         let model = json_model(&e["tree"]);

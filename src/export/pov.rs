@@ -183,7 +183,9 @@ fn primitive(out: &mut String, p: &Primitive) {
             for [a, b, c] in m.triangles() {
                 let _ = write!(out, ", <{a}, {b}, {c}>");
             }
-            write!(out, " }} inside_vector <0, 0, 1>")
+            // A generic direction, so that POV-Ray's inside test does not
+            // run along the edges of an axis-aligned mesh.
+            write!(out, " }} inside_vector <0.5773, 0.5774, 0.5775>")
         }
     };
 }
