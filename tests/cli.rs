@@ -425,10 +425,16 @@ fn bench_runs_every_workload() {
         "union of 1000 spheres",
         "union of 10000 spheres",
     ];
-    assert_eq!(lines.len(), 1 + 2 * names.len() + 3, "{out}");
+    // Then the analytic sphere and three mesh spheres, on one thread.
+    let spheres =
+        ["analytic sphere", "mesh sphere, 2048 tris", "mesh sphere, 32768 tris", "mesh sphere, 524288 tris"];
+    assert_eq!(lines.len(), 1 + 2 * names.len() + spheres.len() + 3, "{out}");
+    for (line, name) in lines[11..15].iter().zip(spheres) {
+        assert!(line.starts_with(name) && line.contains(" 1 thr ") && line.contains(" 768 rays "), "{line}");
+    }
     // Then the render of bench1.ron, on one thread and on all cores.
-    assert!(lines[11].starts_with("rendering csg-scenes/bench1.ron at 32x24"), "{out}");
-    for line in &lines[12..] {
+    assert!(lines[15].starts_with("rendering csg-scenes/bench1.ron at 32x24"), "{out}");
+    for line in &lines[16..] {
         assert!(
             line.starts_with("bench1 render") && line.contains(" 768 rays ") && line.contains("shadow rays"),
             "{line}"
