@@ -168,13 +168,20 @@ fn an_openscad_polyhedron_is_a_solid() {
 #[test]
 fn polyhedron_errors_name_the_place() {
     let err = |text: &str| parse_model("p.scad", text, Format::Scad).expect_err("an error").to_string();
-    let e = err("polyhedron(points = [[0,0,0],[1,0,0],[0,1,0]], faces = [[0,1,3]]);");
+    let e = err("polyhedron(points = [[0,0,0],[1,0,0],[0,1,0]], faces = [[0,1,2],[0,2,1],[0,1,2],[0,1,3]]);");
     assert!(e.starts_with("p.scad:1:") && e.contains("point 3") && e.contains("3 points"), "{e}");
-    // One face missing: open, and the error names edges.
-    let e = err("polyhedron(points = [[0,0,0],[1,0,0],[0,1,0],[0,0,1]], faces = [[0,1,2],[0,3,1],[1,3,2]]);");
-    assert!(e.starts_with("p.scad:1:") && e.contains("open"), "{e}");
+    // A box with its top missing: open, and the error names edges.
+    let e = err("polyhedron(points = [[0,0,0],[1,0,0],[1,1,0],[0,1,0],[0,0,1],[1,0,1],[1,1,1],[0,1,1]],
+        faces = [[0,1,2,3],[0,4,5,1],[1,5,6,2],[2,6,7,3],[3,7,4,0]]);");
+    assert!(e.starts_with("p.scad:") && e.contains("open"), "{e}");
     let e = err("polyhedron(faces = [[0,1,2]]);");
     assert!(e.contains("needs `points`"), "{e}");
+    let e = err("polyhedron(points = [[0,0,0]],\n  faces = []);");
+    assert!(e.starts_with("p.scad:2:11:") && e.contains("at least 4 faces") && e.ends_with("found 0"), "{e}");
+    let e = err(
+        "polyhedron(points = [[0,0,0],[1,0,0],[0,1,0],[0,0,1]], faces = [[0,1,2],[0,3,1],[1,3,2],[0,1]]);",
+    );
+    assert!(e.contains("face 3 of `polyhedron`") && e.contains("at least 3 point indices"), "{e}");
 }
 
 const OFF_TETRA: &str = "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 1 2 3\n3 0 3 2\n";

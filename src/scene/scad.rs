@@ -577,8 +577,18 @@ impl<'a> Bound<'a> {
         };
         let want = "a vector of faces, each a vector of at least 3 point indices";
         let Value::List(list) = &faces.0 else { return Err(self.bad("faces", want, faces)) };
+        if list.len() < 4 {
+            let msg = format!("`polyhedron` needs at least 4 faces to enclose a solid, found {}", list.len());
+            return Err(Error::at(self.file, faces.1, msg));
+        }
         for (k, f) in list.iter().enumerate() {
-            let Some(ix) = numbers(f, 3..=usize::MAX) else { return Err(self.bad("faces", want, faces)) };
+            let Some(ix) = numbers(f, 3..=usize::MAX) else {
+                let msg = format!(
+                    "face {k} of `polyhedron` must be a vector of at least 3 point indices, found {}",
+                    f.describe()
+                );
+                return Err(Error::at(self.file, faces.1, msg));
+            };
             let mut indices = Vec::with_capacity(ix.len());
             for i in ix {
                 if i.fract() != 0.0 || i < 0.0 || i >= soup.vertices.len() as f64 {
