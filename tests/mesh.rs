@@ -60,12 +60,11 @@ fn count_boxes(model: &Model) -> usize {
     model.nodes.iter().filter(|n| matches!(n.kind, NodeKind::Primitive(Primitive::Cuboid { .. }))).count()
 }
 
-/// In random trees (every primitive, boolean and transform), boxes written
-/// as meshes give the spans of the box primitive, to the model tolerance.
-#[test]
-fn boxes_as_meshes_give_the_spans_of_boxes() {
-    let strategy = (tree(), proptest::collection::vec(ray_seed(), 12));
-    check("boxes_as_meshes_give_the_spans_of_boxes", 256, strategy, |(tree, seeds)| {
+/// Checks, on 256 trees from `trees` with 12 rays each, that writing every
+/// box as a mesh leaves the spans as they are, to the model tolerance.
+fn boxes_as_meshes_agree(name: &str, trees: impl Strategy<Value = common::Tree>) {
+    let strategy = (trees, proptest::collection::vec(ray_seed(), 12));
+    check(name, 256, strategy, |(tree, seeds)| {
         let model = tree.model();
         prop_assume!(count_boxes(&model) > 0);
         let (a, b) = (Solid::build(&model).expect("builds"), Solid::build(&meshify(&model)).expect("builds"));
@@ -79,24 +78,19 @@ fn boxes_as_meshes_give_the_spans_of_boxes() {
     });
 }
 
+/// In random trees (every primitive, boolean and transform), boxes written
+/// as meshes give the spans of the box primitive, to the model tolerance.
+#[test]
+fn boxes_as_meshes_give_the_spans_of_boxes() {
+    boxes_as_meshes_agree("boxes_as_meshes_give_the_spans_of_boxes", tree());
+}
+
 /// The same in the coincidence-rich domain (faces shared, solids touching,
 /// A − A), for rays in general position: coincident faces of meshes and
 /// primitives fuse alike.
 #[test]
 fn meshes_fuse_coincident_faces_as_boxes_do() {
-    let strategy = (snapped_tree(), proptest::collection::vec(ray_seed(), 12));
-    check("meshes_fuse_coincident_faces_as_boxes_do", 256, strategy, |(tree, seeds)| {
-        let model = tree.model();
-        prop_assume!(count_boxes(&model) > 0);
-        let (a, b) = (Solid::build(&model).expect("builds"), Solid::build(&meshify(&model)).expect("builds"));
-        let tol = 4.0 * a.tolerance().linear;
-        for seed in seeds {
-            let ray = seed.aim(&a.bounds());
-            let (sa, sb) = (a.spans(&ray, f64::NEG_INFINITY, f64::INFINITY), b.spans(&ray, -1e300, 1e300));
-            same_spans(&sa, &sb, |t| t, tol).map_err(|e| TestCaseError::fail(format!("{ray:?}: {e}")))?;
-        }
-        Ok(())
-    });
+    boxes_as_meshes_agree("meshes_fuse_coincident_faces_as_boxes_do", snapped_tree());
 }
 
 /// Rays through the grid of the coincidence-rich domain meet mesh vertices

@@ -27,7 +27,7 @@ mod support;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -612,14 +612,7 @@ fn compute_corpus() -> Value {
             json!({"name": name, "tree": model_json(&model), "points": points_for(name, &s)})
         })
         .collect();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/oracle/make_fixtures.py");
-    let mut child = Command::new("python3")
-        .arg(script)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("python3 runs");
+    let mut child = support::spawn_oracle("make_fixtures.py");
     let request = serde_json::to_vec(&json!({ "trees": trees })).expect("serializable");
     child.stdin.take().expect("piped").write_all(&request).expect("the oracle reads its input");
     let out = child.wait_with_output().expect("the oracle finishes");

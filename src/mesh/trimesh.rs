@@ -289,11 +289,26 @@ impl TriMesh {
     pub fn crossings(&self, o: DVec3, d: DVec3, out: &mut impl Extend<Crossing>) {
         let Some(shear) = Shear::new(d) else { return };
         let inv = d.recip();
+        self.walk(
+            |b| line_meets(b, o, inv),
+            |tri| {
+                let [a, b, c] = self.corners(tri);
+                if let Some((t, enters)) = shear.cross(a - o, b - o, c - o) {
+                    out.extend([Crossing { t, enters, tri }]);
+                }
+            },
+        );
+    }
+
+    /// Visits the BVH without recursion: a node's subtree is skipped when
+    /// `enter` refuses its box, and `leaf` sees every triangle of the
+    /// leaves reached, left child first.
+    fn walk(&self, enter: impl Fn(&Aabb) -> bool, mut leaf: impl FnMut(u32)) {
         let mut stack: SmallVec<[u32; 64]> = SmallVec::new();
         stack.push(0);
         while let Some(i) = stack.pop() {
             let n = &self.nodes[i as usize];
-            if !line_meets(&n.bounds, o, inv) {
+            if !enter(&n.bounds) {
                 continue;
             }
             if n.count == 0 {
@@ -301,12 +316,7 @@ impl TriMesh {
                 stack.push(n.first);
                 continue;
             }
-            for tri in n.first..n.first + n.count {
-                let [a, b, c] = self.corners(tri);
-                if let Some((t, enters)) = shear.cross(a - o, b - o, c - o) {
-                    out.extend([Crossing { t, enters, tri }]);
-                }
-            }
+            (n.first..n.first + n.count).for_each(&mut leaf);
         }
     }
 
@@ -336,26 +346,15 @@ impl TriMesh {
     /// The distance from `p` to the nearest point of the surface.
     #[must_use]
     pub fn distance(&self, p: DVec3) -> f64 {
-        let mut best = f64::INFINITY;
-        let mut stack: SmallVec<[u32; 64]> = SmallVec::new();
-        stack.push(0);
-        while let Some(i) = stack.pop() {
-            let n = &self.nodes[i as usize];
-            let gap = (n.bounds.min - p).max(p - n.bounds.max).max(DVec3::ZERO).length();
-            if gap >= best {
-                continue;
-            }
-            if n.count == 0 {
-                stack.push(n.first + 1);
-                stack.push(n.first);
-                continue;
-            }
-            for tri in n.first..n.first + n.count {
+        let best = std::cell::Cell::new(f64::INFINITY);
+        self.walk(
+            |b| (b.min - p).max(p - b.max).max(DVec3::ZERO).length() < best.get(),
+            |tri| {
                 let [a, b, c] = self.corners(tri);
-                best = best.min((closest_on_triangle(p, a, b, c) - p).length());
-            }
-        }
-        best
+                best.set(best.get().min((closest_on_triangle(p, a, b, c) - p).length()));
+            },
+        );
+        best.get()
     }
 }
 

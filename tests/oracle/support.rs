@@ -377,6 +377,23 @@ impl Mesh {
 // Peers
 // ---------------------------------------------------------------------------
 
+/// Starts `tests/oracle/<script>` with python3, its stdin and stdout piped
+/// to the test and its stderr shown.
+///
+/// # Panics
+/// If python3 cannot be started.
+#[must_use]
+pub fn spawn_oracle(script: &str) -> std::process::Child {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/oracle").join(script);
+    Command::new("python3")
+        .arg(path)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .expect("python3 runs")
+}
+
 /// Why manifold3d cannot run here, if it cannot.
 #[must_use]
 pub fn manifold_missing() -> Option<String> {
