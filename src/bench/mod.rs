@@ -1,5 +1,7 @@
 //! `raycsg bench`: rays per second of ray classification on fixed workloads.
 
+pub mod report;
+
 use std::time::Instant;
 
 use glam::DVec3;
@@ -231,7 +233,7 @@ pub const SPHERES_CAMERA: BenchCamera =
 /// camera, light and checkered ground of its POV-Ray file.
 pub const BENCH1_SCENE_NAME: &str = "csg-scenes/bench1.ron";
 /// Its text.
-pub const BENCH1_SCENE: &str = include_str!("../csg-scenes/bench1.ron");
+pub const BENCH1_SCENE: &str = include_str!("../../csg-scenes/bench1.ron");
 
 /// Renders `scene` (shaded, with every effect it calls for) at `w × h`,
 /// one sample per pixel, `runs` times on `threads` threads; keeps the best
