@@ -102,10 +102,21 @@ pub const MESH_BOX_REL: f64 = 1e-9;
 /// the volume integration resolves, so treating it as flat costs nothing.
 pub const COPLANAR_SIN: f64 = 1e-12;
 
-/// Secondary rays (shadow, reflection, refraction) start this many scene
-/// tolerances off their hit point, along the normal on the side they leave
-/// by. Reason: the kernel fuses surfaces within one tolerance and computes
-/// hit points to within far less (solver noise is ≈10⁷ times smaller), so a
-/// few tolerances clear the surface the ray leaves, under any rotation or
-/// scale, while staying 10⁸ times below the model's size.
+/// Secondary rays (shadow, reflection, refraction) start this many times
+/// the larger of two bounds off their hit point, along the normal on the
+/// side they leave by: the tolerance of the objects there, and the hit
+/// point's rounding error ([`HIT_ULPS`]; see
+/// [`spawn_offset`](crate::render::trace::spawn_offset)). Reason: the kernel
+/// fuses surfaces within one tolerance, so the ray must start beyond every
+/// surface fused with the one it leaves, and beyond the error of the point
+/// itself; a factor of 4 covers both with room for the rounding of the
+/// secondary ray's own solve, while staying 10⁸ times below the model's
+/// size for a camera near the model.
 pub const SECONDARY_OFFSET_TOLS: f64 = 4.0;
+
+/// A hit point `o + t d` lies off the true surface by at most this many
+/// ulps of `|o| + |p|` per coordinate. Reason: the leaf moves the ray's
+/// origin near the primitive (a few roundings of numbers up to `|o|`), the
+/// solve adds [`TANGENT_ULPS`] of the local magnitudes, and forming `p`
+/// rounds once more; 16 ulps bounds the sum with a factor of 2 to spare.
+pub const HIT_ULPS: f64 = 16.0;

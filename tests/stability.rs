@@ -4,10 +4,12 @@
 //! answer or one bounded by the rounding of its own inputs.
 
 use glam::{DAffine3, DVec3};
-use raycsg::csg::Solid;
-use raycsg::load::{Format, parse_model};
+use raycsg::csg::{Scratch, Solid};
+use raycsg::load::{Format, parse_model, parse_scene};
 use raycsg::query::Class;
 use raycsg::ray::Ray;
+use raycsg::render::scene::Scene;
+use raycsg::render::trace::{RayCounts, Shading, Tracer, spawn, spawn_offset};
 
 fn solid(text: &str) -> Solid {
     Solid::build(&parse_model("t.ron", text, Format::Ron).unwrap_or_else(|e| panic!("{e}\n{text}")))
@@ -298,6 +300,369 @@ fn far_away_and_tiny_models_answer_as_the_model_does() {
                         && (x.exit.t * scale - y.exit.t).abs() <= bound,
                     "shift {shift} scale {scale}: {x:?} vs {y:?} (bound {bound:e})"
                 );
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Secondary rays leave their hit points cleanly
+// ---------------------------------------------------------------------------
+
+/// Convex primitives about the origin, about 2 across, each as a union with
+/// a small sphere inside it: the same solid, but no longer one primitive,
+/// so the renderer casts its shadow rays against it instead of skipping it.
+const CONVEX: [(&str, &str); 6] = [
+    ("sphere", "Sphere(r: 1)"),
+    ("box", "Box(size: (2, 1.5, 1), center: true)"),
+    ("cylinder", "Cylinder(h: 2, r: 0.8, center: true)"),
+    ("cone", "Cone(h: 2, r1: 1, r2: 0, center: true)"),
+    ("frustum", "Cone(h: 1.5, r1: 1, r2: 0.4, center: true)"),
+    ("mesh", "Mesh(file: \"icosahedron.off\")"),
+];
+
+/// A regular icosahedron of circumradius ≈ 1.9, as OFF text: a convex mesh.
+fn icosahedron_off() -> String {
+    let phi = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v = Vec::new();
+    for (a, b) in [(1.0, phi), (1.0, -phi), (-1.0, phi), (-1.0, -phi)] {
+        v.push([0.0, a, b]);
+        v.push([a, b, 0.0]);
+        v.push([b, 0.0, a]);
+    }
+    // The faces are the vertex triples at mutual distance 2 (the edge),
+    // turned outward.
+    let p = |i: usize| DVec3::from(v[i]);
+    let mut faces = Vec::new();
+    for i in 0..12 {
+        for j in i + 1..12 {
+            for k in j + 1..12 {
+                let edge = |a: usize, b: usize| ((p(a) - p(b)).length() - 2.0).abs() < 1e-9;
+                if edge(i, j) && edge(j, k) && edge(i, k) {
+                    let outward = (p(j) - p(i)).cross(p(k) - p(i)).dot(p(i)) > 0.0;
+                    faces.push(if outward { [i, j, k] } else { [i, k, j] });
+                }
+            }
+        }
+    }
+    assert_eq!(faces.len(), 20);
+    let mut text = format!("OFF\n12 20 0\n");
+    for q in &v {
+        text += &format!("{:?} {:?} {:?}\n", q[0], q[1], q[2]);
+    }
+    for f in &faces {
+        text += &format!("3 {} {} {}\n", f[0], f[1], f[2]);
+    }
+    text
+}
+
+/// Where the secondary-ray cases put the solids: scale, rotation (degrees)
+/// and translation.
+const PLACEMENTS: [(f64, (f64, f64, f64), f64); 7] = [
+    (1.0, (0.0, 0.0, 0.0), 0.0),
+    (1.0, (30.0, 40.0, 50.0), 0.0),
+    (1e-6, (30.0, 40.0, 50.0), 0.0),
+    (1e6, (90.0, 0.0, 45.0), 0.0),
+    (1.0, (10.0, 70.0, 20.0), 1e7),
+    (1e-3, (10.0, 70.0, 20.0), 1e4),
+    (1e3, (0.0, 0.0, 0.0), -1e9),
+];
+
+/// A lit white Lambert scene of one convex solid, placed, under a
+/// directional light with shadows and no ambient light: wherever the light
+/// reaches, a pixel's colour is exactly the cosine between its normal and
+/// the light, and a convex solid cannot shadow itself.
+fn lambert_solid(prim: &str, scale: f64, rot: (f64, f64, f64), shift: f64, light: DVec3) -> Scene {
+    let text = format!(
+        "Scene(
+            ambient: (0, 0, 0),
+            lights: [Directional(direction: ({}, {}, {}), color: (1, 1, 1), intensity: 1, shadows: true)],
+            materials: {{ \"white\": Material(color: (1, 1, 1), ambient: 0, diffuse: 1, phong: 0) }},
+            objects: [Union(
+                material: \"white\",
+                children: [{prim}, Sphere(r: 0.1)],
+                scale: {}, rotate: ({}, {}, {}), translate: ({}, {}, {}),
+            )],
+        )",
+        n(light.x),
+        n(light.y),
+        n(light.z),
+        n(scale),
+        n(rot.0),
+        n(rot.1),
+        n(rot.2),
+        n(shift),
+        n(shift * 0.5),
+        n(-shift * 0.25),
+    );
+    let dir = std::env::temp_dir().join(format!("raycsg-stability-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("icosahedron.off"), icosahedron_off()).unwrap();
+    let name = dir.join("secondary.ron");
+    let desc = parse_scene(&name.display().to_string(), &text, Format::Ron).unwrap_or_else(|e| panic!("{e}"));
+    Scene::build(desc).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// A deterministic stream of numbers in [0, 1).
+fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// No shadow acne: on every convex primitive, at every scale, under
+/// rotation and far from the origin, seen from near and from 10⁸ sizes
+/// away, every lit point gets exactly its Lambert cosine. A shadow ray
+/// that met the surface it leaves would give 0.
+#[test]
+fn shadow_rays_never_meet_the_surface_they_leave() {
+    let mut unit = uniform(7);
+    let mut checked = 0;
+    for (name, prim) in CONVEX {
+        for (scale, rot, shift) in PLACEMENTS {
+            for _ in 0..2 {
+                let light = DVec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
+                let scene = lambert_solid(prim, scale, rot, shift, light);
+                let tracer = Tracer::new(&scene, Shading::Whitted);
+                let b = scene.objects[0].solid.bounds();
+                let (c, size) = (b.center(), b.diagonal());
+                let mut scratch = Scratch::default();
+                for far in [4.0, 1e8] {
+                    for _ in 0..150 {
+                        let target = c + (DVec3::new(unit(), unit(), unit()) - 0.5) * (b.max - b.min) * 0.8;
+                        let d = DVec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
+                        let ray = Ray::new(target - d * (size * far), d);
+                        let mut counts = RayCounts::default();
+                        let (color, hit) = tracer.camera_ray(&ray, &mut scratch, &mut counts);
+                        let Some(hit) = hit else { continue };
+                        let cos = hit.normal.dot(-light);
+                        // Near the terminator the normal's own rounding decides.
+                        if cos.abs() < 1e-6 {
+                            continue;
+                        }
+                        let want = cos.max(0.0);
+                        assert!(
+                            (color.x - want).abs() <= 1e-9,
+                            "{name} at scale {scale:e}, rotated {rot:?}, moved {shift:e}, seen from \
+                             {far:e} sizes: colour {} where the light's cosine is {want} ({counts:?})",
+                            color.x
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked > 5000, "only {checked} hits checked");
+}
+
+/// No self-intersection, below the renderer: from every hit, on every
+/// convex primitive and placement, a ray started by `spawn` on the outer
+/// side and leaving into that side never meets the solid again, and one
+/// started on the inner side and going in starts inside it, down to grazing
+/// angles of 10⁻³ rad. The start stays within 10⁻⁶ of the size of the
+/// hit point, so it cannot jump across any wall the kernel keeps.
+#[test]
+fn spawned_rays_leave_the_surface_on_the_side_they_start() {
+    let mut unit = uniform(11);
+    let mut checked = 0;
+    for (name, prim) in CONVEX {
+        for (scale, rot, shift) in PLACEMENTS {
+            let scene = lambert_solid(prim, scale, rot, shift, DVec3::Z);
+            let solid = &scene.objects[0].solid;
+            let b = solid.bounds();
+            let (c, size) = (b.center(), b.diagonal());
+            let fused = solid.tolerance().linear;
+            for _ in 0..200 {
+                let target = c + (DVec3::new(unit(), unit(), unit()) - 0.5) * (b.max - b.min) * 0.8;
+                let d = DVec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
+                let ray = Ray::new(target - d * (size * 4.0), d);
+                let spans = solid.spans(&ray, 0.0, f64::INFINITY);
+                let Some(first) = spans.as_slice().first() else { continue };
+                let p = ray.at(first.enter.t);
+                let n = solid.normal(&ray, &first.enter);
+                let off = spawn_offset(&ray, p, n, fused);
+                let (out, inn) = (spawn(p, n, off), spawn(p, -n, off));
+                assert!((out - p).length() <= 1e-6 * size && (inn - p).length() <= 1e-6 * size, "{name}");
+                for grazing in [1.0_f64, 0.3, 1e-3] {
+                    // A direction at angle ≈ acos(grazing) from the tangent plane.
+                    let t = n.any_orthonormal_vector();
+                    let dir = (t * (1.0 - grazing * grazing).sqrt() + n * grazing).normalize();
+                    let away = solid.spans(&Ray::from_unit(out, dir), 0.0, f64::INFINITY);
+                    let at = |s: &raycsg::span::Span| (s.enter.t, s.exit.t);
+                    assert!(
+                        away.as_slice().iter().all(|s| s.exit.t <= 0.0),
+                        "{name} at scale {scale:e}, rotated {rot:?}, moved {shift:e}: a ray leaving {p} \
+                         at {grazing} meets the solid again: {:?}",
+                        away.as_slice().iter().map(at).collect::<Vec<_>>()
+                    );
+                    let dir_in = (t * (1.0 - grazing * grazing).sqrt() - n * grazing).normalize();
+                    let into = solid.spans(&Ray::from_unit(inn, dir_in), f64::NEG_INFINITY, f64::INFINITY);
+                    assert!(
+                        into.as_slice().iter().any(|s| s.enter.t <= 0.0 && 0.0 < s.exit.t),
+                        "{name} at scale {scale:e}, rotated {rot:?}, moved {shift:e}: a ray entering at {p} \
+                         at {grazing} does not start inside: {:?}",
+                        into.as_slice().iter().map(at).collect::<Vec<_>>()
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    }
+    assert!(checked > 10_000, "only {checked} rays checked");
+}
+
+/// No light leaks through thin walls: inside a hollow box whose walls are
+/// 10⁻⁶ of its size thick, at every scale and far from the origin, the
+/// floor of the cavity lies in the shadow of its ceiling, pixel by pixel,
+/// under a light from above; with the ceiling's shadow off (no lights'
+/// shadows), the same pixels are lit.
+#[test]
+fn thin_walls_keep_the_light_out() {
+    for (scale, rot, shift) in PLACEMENTS {
+        for shadows in [true, false] {
+            let wall = 1e-6;
+            let inner = 2.0 - 2.0 * wall;
+            // The scene's order: scale, then rotate, then translate.
+            let r = raycsg::transform::rotate_xyz(DVec3::new(rot.0, rot.1, rot.2)).unwrap();
+            let world = |v: DVec3| r.transform_vector3(v * scale);
+            // From above, as the cavity is turned.
+            let light = world(DVec3::new(0.1, 0.2, -1.0)).normalize();
+            let text = format!(
+                "Scene(
+                    ambient: (0, 0, 0),
+                    lights: [Directional(direction: ({}, {}, {}), color: (1, 1, 1), intensity: 1, shadows: {shadows})],
+                    materials: {{ \"white\": Material(color: (1, 1, 1), ambient: 0, diffuse: 1, phong: 0) }},
+                    objects: [Difference(
+                        material: \"white\",
+                        children: [Box(size: 2, center: true), Box(size: {}, center: true)],
+                        scale: {}, rotate: ({}, {}, {}), translate: ({}, {}, {}),
+                    ),]
+                )",
+                n(light.x),
+                n(light.y),
+                n(light.z),
+                n(inner),
+                n(scale),
+                n(rot.0),
+                n(rot.1),
+                n(rot.2),
+                n(shift),
+                n(shift * 0.5),
+                n(-shift * 0.25),
+            );
+            let scene = Scene::build(parse_scene("cavity.ron", &text, Format::Ron).unwrap()).unwrap();
+            let tracer = Tracer::new(&scene, Shading::Whitted);
+            let solid = &scene.objects[0].solid;
+            let c = solid.bounds().center();
+            let (mut lit, mut dark) = (0, 0);
+            let mut scratch = Scratch::default();
+            // From the cavity's centre, rays down to its floor (local z = −1 + wall).
+            for i in 0..20 {
+                for j in 0..20 {
+                    let local = DVec3::new(-0.9 + 0.09 * f64::from(i), -0.9 + 0.09 * f64::from(j), -1.0);
+                    let ray = Ray::new(c, world(local));
+                    let mut counts = RayCounts::default();
+                    let (color, hit) = tracer.camera_ray(&ray, &mut scratch, &mut counts);
+                    let hit = hit.expect("the floor is hit");
+                    let cos = hit.normal.dot(-light);
+                    assert!(cos > 0.5, "the floor faces the light: {cos}");
+                    if color.x == 0.0 {
+                        dark += 1;
+                    } else if (color.x - cos).abs() <= 1e-9 {
+                        lit += 1;
+                    }
+                }
+            }
+            let what = format!("scale {scale:e}, rotated {rot:?}, moved {shift:e}, shadows {shadows}");
+            if shadows {
+                assert_eq!((dark, lit), (400, 0), "{what}: light leaks onto the floor");
+            } else {
+                assert_eq!((dark, lit), (0, 400), "{what}: the floor is not lit without shadows");
+            }
+        }
+    }
+}
+
+/// No light leaks into a narrow gap: a block under a lid 10⁻⁶ of its
+/// size thick, 10⁻⁶ above it, is dark under a light from above, pixel by
+/// pixel, at every scale and far from the origin, while a ball 10⁵ times
+/// larger stands in the same scene (its tolerance, 10³ times the gap, is
+/// not the block's: an offset of the scene's largest tolerance would start
+/// the shadow rays above the lid). Without shadows the same pixels are lit.
+#[test]
+fn light_does_not_leak_between_a_lid_and_its_block() {
+    for (scale, rot, shift) in PLACEMENTS {
+        for shadows in [true, false] {
+            let gap = 1e-6;
+            let r = raycsg::transform::rotate_xyz(DVec3::new(rot.0, rot.1, rot.2)).unwrap();
+            let shift3 = DVec3::new(shift, shift * 0.5, -shift * 0.25);
+            let world_point = |v: DVec3| shift3 + r.transform_vector3(v * scale);
+            let light = r.transform_vector3(DVec3::new(0.1, 0.2, -1.0)).normalize();
+            let ball = world_point(DVec3::new(0.0, 0.0, -3e5));
+            let place = format!(
+                "scale: {}, rotate: ({}, {}, {}), translate: ({}, {}, {})",
+                n(scale),
+                n(rot.0),
+                n(rot.1),
+                n(rot.2),
+                n(shift3.x),
+                n(shift3.y),
+                n(shift3.z)
+            );
+            let text = format!(
+                "Scene(
+                    ambient: (0, 0, 0),
+                    lights: [Directional(direction: ({}, {}, {}), color: (1, 1, 1), intensity: 1, shadows: {shadows})],
+                    materials: {{ \"white\": Material(color: (1, 1, 1), ambient: 0, diffuse: 1, phong: 0) }},
+                    objects: [
+                        Union(children: [Box(size: (2, 2, 1), translate: (-1, -1, -1))], material: \"white\", {place}),
+                        Union(children: [Box(size: (2, 2, {}), translate: (-1, -1, {}))], material: \"white\", {place}),
+                        Sphere(r: {}, translate: ({}, {}, {}), material: \"white\"),
+                    ],
+                )",
+                n(light.x),
+                n(light.y),
+                n(light.z),
+                n(gap),
+                n(gap),
+                n(1e5 * scale),
+                n(ball.x),
+                n(ball.y),
+                n(ball.z),
+            );
+            let scene = Scene::build(parse_scene("lid.ron", &text, Format::Ron).unwrap()).unwrap();
+            let tracer = Tracer::new(&scene, Shading::Whitted);
+            let (mut lit, mut dark) = (0, 0);
+            let mut scratch = Scratch::default();
+            // From the middle of the gap, rays down to the block's top.
+            let eye = world_point(DVec3::new(0.0, 0.0, gap / 2.0));
+            for i in 0..20 {
+                for j in 0..20 {
+                    let target =
+                        world_point(DVec3::new(-0.9 + 0.09 * f64::from(i), -0.9 + 0.09 * f64::from(j), 0.0));
+                    let ray = Ray::new(eye, target - eye);
+                    let mut counts = RayCounts::default();
+                    let (color, hit) = tracer.camera_ray(&ray, &mut scratch, &mut counts);
+                    let Some(hit) = hit else {
+                        panic!("the block's top is missed from {eye} towards {target}")
+                    };
+                    let cos = hit.normal.dot(-light);
+                    assert!(cos > 0.5, "the block's top faces the light: {cos}");
+                    if color.x == 0.0 {
+                        dark += 1;
+                    } else if (color.x - cos).abs() <= 1e-9 {
+                        lit += 1;
+                    }
+                }
+            }
+            let what = format!("scale {scale:e}, rotated {rot:?}, moved {shift:e}, shadows {shadows}");
+            if shadows {
+                assert_eq!((dark, lit), (400, 0), "{what}: light leaks under the lid");
+            } else {
+                assert_eq!((dark, lit), (0, 400), "{what}: the block is not lit without shadows");
             }
         }
     }

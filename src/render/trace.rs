@@ -13,7 +13,7 @@ use crate::render::camera::Camera;
 use crate::render::scene::{CutFaces, LightKind, Material, Scene};
 use crate::render::texture::Mapping;
 use crate::span::Hit;
-use crate::tol::{COORD_ULPS, SECONDARY_OFFSET_TOLS};
+use crate::tol::{HIT_ULPS, SECONDARY_OFFSET_TOLS};
 
 /// Rays whose weight in the final pixel falls below this are not traced:
 /// they could change an 8-bit channel by less than half a step.
@@ -151,6 +151,61 @@ pub struct Tracer<'s> {
     cones: Vec<Vec<Option<(DVec3, f64)>>>,
     /// Per object: it is one primitive (so convex).
     lone: Vec<bool>,
+    /// Per object: the tolerances a secondary ray leaving it must clear
+    /// (see [`Fusion`]).
+    fusion: Vec<Fusion>,
+}
+
+/// The model tolerances around an object's surface: its own, and those of
+/// the larger-tolerance objects whose bounds meet its bounds (their surfaces
+/// may touch or coincide with its own).
+#[derive(Clone, Debug)]
+enum Fusion {
+    /// The object's own tolerance, and the objects with a larger one nearby.
+    Near(f64, Vec<u32>),
+    /// So many objects are nearby that listing them costs more than it
+    /// saves: the largest tolerance of the scene stands for them all.
+    Scene(f64),
+}
+
+/// The most nearby objects listed per object in [`Fusion::Near`]; beyond
+/// that the scene's largest tolerance is used (a larger offset, still far
+/// below the model's size).
+const MAX_FUSION_NEIGHBOURS: usize = 16;
+
+/// The fusion lists of objects with bounds `bounds` and tolerances `tols`,
+/// by a sweep along x (objects far apart in x are never compared).
+fn fusion_lists(bounds: &[Aabb], tols: &[f64]) -> Vec<Fusion> {
+    let scene = tols.iter().copied().fold(0.0, f64::max);
+    let mut near: Vec<Vec<u32>> = vec![Vec::new(); bounds.len()];
+    let mut order: Vec<usize> = (0..bounds.len()).filter(|&k| !bounds[k].is_empty()).collect();
+    order.sort_by(|&a, &b| bounds[a].min.x.total_cmp(&bounds[b].min.x));
+    for (i, &a) in order.iter().enumerate() {
+        for &b in &order[i + 1..] {
+            if bounds[b].min.x > bounds[a].max.x {
+                break;
+            }
+            if bounds[a].intersection(&bounds[b]).is_empty() || tols[a] == tols[b] {
+                continue;
+            }
+            let (small, large) = if tols[a] < tols[b] { (a, b) } else { (b, a) };
+            if near[small].len() <= MAX_FUSION_NEIGHBOURS {
+                near[small].push(large as u32);
+            }
+        }
+    }
+    near.into_iter()
+        .zip(tols)
+        .map(
+            |(list, &own)| {
+                if list.len() > MAX_FUSION_NEIGHBOURS {
+                    Fusion::Scene(scene)
+                } else {
+                    Fusion::Near(own, list)
+                }
+            },
+        )
+        .collect()
 }
 
 /// Slack on the cone test's cosine, far above the rounding of unit vectors
@@ -188,7 +243,9 @@ impl<'s> Tracer<'s> {
             .iter()
             .map(|o| o.solid.primitive_count() == 1 && o.solid.leaves()[0].prim.is_convex())
             .collect();
-        Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds, cones, lone }
+        let tols: Vec<f64> = scene.objects.iter().map(|o| o.solid.tolerance().linear).collect();
+        let fusion = fusion_lists(&bounds, &tols);
+        Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds, cones, lone, fusion }
     }
 
     /// The effects enabled.
@@ -310,9 +367,21 @@ impl<'s> Tracer<'s> {
         }
     }
 
-    /// How far a secondary ray starts off the surface at `p`.
-    fn offset_at(&self, p: DVec3) -> f64 {
-        SECONDARY_OFFSET_TOLS * self.offset.max(COORD_ULPS * f64::EPSILON * p.abs().max_element())
+    /// How far secondary rays start off the surface of `object` at `p`,
+    /// where `ray` crossed it with unit normal `n` (see [`spawn_offset`]).
+    fn offset_at(&self, object: usize, ray: &Ray, p: DVec3, n: DVec3) -> f64 {
+        // The surfaces fused with the one left are those of the objects
+        // around `p`, within each one's own tolerance (a small object
+        // beside a large one keeps its own small offset).
+        let fused = match &self.fusion[object] {
+            Fusion::Scene(tol) => *tol,
+            Fusion::Near(own, near) => near
+                .iter()
+                .filter(|&&k| self.bounds[k as usize].contains(p))
+                .map(|&k| self.scene.objects[k as usize].solid.tolerance().linear)
+                .fold(*own, f64::max),
+        };
+        spawn_offset(ray, p, n, fused)
     }
 
     /// The light reaching `p` along `dir` from light `light`, `dist` away:
@@ -417,8 +486,8 @@ impl<'s> Tracer<'s> {
         if self.shading == Shading::Headlight {
             return base * (0.15 + 0.85 * nf.dot(ray.dir).abs());
         }
-        let off = self.offset_at(p);
-        let outside = p + nf * off;
+        let off = self.offset_at(sh.object, ray, p, nf);
+        let outside = spawn(p, nf, off);
         let opacity = 1.0 - mat.transmit;
         let mut color = scene.ambient * base * (mat.ambient * opacity);
         let mirror = reflect(ray.dir, nf);
@@ -475,7 +544,7 @@ impl<'s> Tracer<'s> {
                     let kt = mat.transmit * (1.0 - f);
                     if kt * weight > MIN_WEIGHT {
                         counts.refraction += 1;
-                        let r = Ray::from_unit(p - nf * off, t);
+                        let r = Ray::from_unit(spawn(p, -nf, off), t);
                         color += self.trace(&r, depth + 1, weight * kt, scratch, counts) * kt;
                     }
                 }
@@ -488,6 +557,42 @@ impl<'s> Tracer<'s> {
         }
         color
     }
+}
+
+/// How far off a surface a secondary ray must start so that it cannot meet
+/// the surface it leaves: `p` is the hit point, reached along `ray`, `n` the
+/// unit normal there and `fused` the largest model tolerance of the objects
+/// around `p`.
+///
+/// Two things can put a ray back on the surface it leaves, and the offset
+/// clears the larger, [`SECONDARY_OFFSET_TOLS`] times over:
+/// * **The hit point's own error.** `p = o + t d` is rounded, and `t` comes
+///   from solves whose inputs are about as large as `|o|` and `|p|`, so `p`
+///   lies off the true surface by up to [`HIT_ULPS`] ulps of `|o| + |p|` per
+///   coordinate. Projected on the normal, that box of errors reaches
+///   `|n|₁` times as far (as in Wächter and Binder's offset, *Ray Tracing
+///   Gems* ch. 6, and pbrt's error bounds). This is what grows when the
+///   camera is far away: a hit 10⁸ sizes from the eye is off by ~10⁻⁷ sizes.
+/// * **The surfaces the kernel fuses with it.** Surfaces within the model
+///   tolerance of each other are one surface (a shared face, a flush cut),
+///   so a ray must start beyond all of them, not just the one it hit.
+#[must_use]
+#[inline]
+pub fn spawn_offset(ray: &Ray, p: DVec3, n: DVec3, fused: f64) -> f64 {
+    let magnitude = ray.origin.abs().max_element() + p.abs().max_element();
+    let error = HIT_ULPS * f64::EPSILON * magnitude * n.abs().element_sum();
+    SECONDARY_OFFSET_TOLS * fused.max(error)
+}
+
+/// The origin of a secondary ray leaving `p` by `offset` along the unit
+/// direction `n`. No ulp-by-ulp nudge is needed after the sum (as there is
+/// in Wächter and Binder's integer offset): [`spawn_offset`] is at least
+/// `64 ε |p|`, so rounding the sum moves a coordinate by at most 1/64 of
+/// the offset.
+#[must_use]
+#[inline]
+pub fn spawn(p: DVec3, n: DVec3, offset: f64) -> DVec3 {
+    p + n * offset
 }
 
 /// `x^e`, by repeated squaring when `e` is a small whole number (the usual
@@ -720,5 +825,31 @@ mod tests {
         let culled =
             (0..scene.objects.len()).filter(|&k| camera.screen_bounds(&tracer.bounds[k]).is_some()).count();
         assert!(culled >= 4 && hits > 0, "{culled} objects with image rectangles, {hits} hits");
+    }
+
+    #[test]
+    fn fusion_lists_name_the_larger_neighbours_and_fall_back_when_crowded() {
+        let cube = |c: f64, h: f64| Aabb::new(DVec3::splat(c - h), DVec3::splat(c + h));
+        // A big box, two small ones inside it, one small one far away.
+        let bounds = [cube(0.0, 10.0), cube(1.0, 0.5), cube(-1.0, 0.5), cube(100.0, 0.5)];
+        let tols = [1e-8, 1e-9, 2e-9, 1e-9];
+        let lists = fusion_lists(&bounds, &tols);
+        let near = |k: usize| match &lists[k] {
+            Fusion::Near(own, list) => (*own, list.clone()),
+            Fusion::Scene(t) => panic!("object {k} fell back to the scene tolerance {t}"),
+        };
+        assert_eq!(near(0), (1e-8, vec![]));
+        assert_eq!(near(1), (1e-9, vec![0]));
+        assert_eq!(near(2), (2e-9, vec![0]));
+        assert_eq!(near(3), (1e-9, vec![]));
+        // Nested boxes, each with a larger tolerance than the one inside:
+        // the innermost has too many larger neighbours to list.
+        let n = MAX_FUSION_NEIGHBOURS + 3;
+        let bounds: Vec<Aabb> = (0..n).map(|k| cube(0.0, 1.0 + k as f64)).collect();
+        let tols: Vec<f64> = (0..n).map(|k| 1e-9 * (1.0 + k as f64)).collect();
+        let lists = fusion_lists(&bounds, &tols);
+        assert!(matches!(lists[0], Fusion::Scene(t) if t == tols[n - 1]), "{:?}", lists[0]);
+        assert!(matches!(&lists[n - 1], Fusion::Near(_, l) if l.is_empty()), "{:?}", lists[n - 1]);
+        assert!(matches!(&lists[n - 3], Fusion::Near(_, l) if l.len() == 2), "{:?}", lists[n - 3]);
     }
 }
