@@ -5,9 +5,15 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use clap::Parser;
+use raycsg::bench::alloc::{Counting, mark_installed};
 use raycsg::cli::{Cli, run};
 
+/// Counts live bytes for `raycsg bench` (see `raycsg::bench::alloc`).
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
 fn main() -> ExitCode {
+    mark_installed();
     let cli = Cli::parse();
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());

@@ -1,6 +1,8 @@
 //! `raycsg bench`: rays per second of ray classification on fixed workloads.
 
+pub mod alloc;
 pub mod report;
+pub mod scaling;
 
 use std::time::Instant;
 
