@@ -698,3 +698,71 @@ fn a_shell_one_millionth_thick() {
         assert!((total - want).abs() <= bound, "at {y}: {total} vs {want} ± {bound:e}");
     }
 }
+
+/// The volume of a sphere minus a sphere 10⁻⁶ smaller, centred and moved
+/// off centre by a tenth of the gap (the same volume): the closed form
+/// `4π/3 (1 − r³)` within the reported bound, and the bound within the
+/// request.
+#[test]
+fn a_shell_one_millionth_thick_has_its_closed_form_volume() {
+    let inner = 0.999_999_f64;
+    // 1 − r³ = (1 − r)(1 + r + r²), with 1 − r exact (Sterbenz).
+    let exact = 4.0 / 3.0 * std::f64::consts::PI * (1.0 - inner) * (1.0 + inner + inner * inner);
+    for shift in [0.0, 1e-7] {
+        let s = solid(&format!(
+            "Difference(children: [Sphere(r: 1), Sphere(r: {}, translate: ({}, 0, 0))])",
+            n(inner),
+            n(shift)
+        ));
+        let v = s.volume(1e-4);
+        let err = (v.volume - exact).abs();
+        assert!(
+            err <= v.error_bound,
+            "shift {shift}: {} is {err:e} from {exact}, bound {:e}",
+            v.volume,
+            v.error_bound
+        );
+        assert!(v.error_bound <= 1e-4 * exact, "shift {shift}: bound {:e}", v.error_bound);
+    }
+}
+
+/// Grazing rays on a wall 10⁻⁶ thick, at every scale: a ray at angle θ to
+/// the wall crosses it along `h / sin θ` down to θ = 10⁻⁶ rad (a chord a
+/// million times the thickness); a ray parallel to it inside the wall is
+/// inside along its whole width, and one parallel just outside misses.
+#[test]
+fn grazing_rays_cross_a_thin_wall_along_the_closed_form_length() {
+    let h = 1e-6;
+    for scale in SCALES {
+        let s = solid(&format!(
+            "Union(children: [Box(size: (2, 2, {}), translate: (-1, -1, {}))], scale: {})",
+            n(h),
+            n(-h / 2.0),
+            n(scale)
+        ));
+        for theta in [0.5_f64, 1e-2, 1e-4, 1e-6] {
+            let d = DVec3::new(theta.cos(), 0.0, theta.sin());
+            // Through the wall's middle at x = 0.
+            let o = -d * (0.5 * scale);
+            let got = ends(&s, o, d);
+            assert_eq!(got.len(), 1, "scale {scale:e}, θ {theta:e}: {got:?}");
+            let (t0, t1) = got[0];
+            let want = h * scale / theta.sin();
+            // The crossing's ends move by the wall planes' rounding over sin θ.
+            let bound = 64.0 * f64::EPSILON * scale / theta.sin();
+            assert!(
+                ((t1 - t0) - want).abs() <= bound && ((t0 + t1) / 2.0 - 0.5 * scale).abs() <= bound,
+                "scale {scale:e}, θ {theta:e}: [{t0}, {t1}] against a chord of {want:e} ± {bound:e}"
+            );
+        }
+        for (z, inside) in [(0.0, true), (0.4 * h, true), (0.6 * h, false), (-0.6 * h, false)] {
+            let got = ends(&s, DVec3::new(-2.0, 0.3, z) * scale, DVec3::X);
+            let want: &[(f64, f64)] = if inside { &[(1.0, 3.0)] } else { &[] };
+            assert_eq!(got.len(), want.len(), "scale {scale:e}, parallel at z = {z:e}: {got:?}");
+            for (g, w) in got.iter().zip(want) {
+                assert!((g.0 - w.0 * scale).abs() <= 4.0 * f64::EPSILON * scale, "{g:?}");
+                assert!((g.1 - w.1 * scale).abs() <= 4.0 * f64::EPSILON * scale, "{g:?}");
+            }
+        }
+    }
+}
