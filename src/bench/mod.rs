@@ -1,6 +1,8 @@
 //! `raycsg bench`: rays per second of ray classification on fixed workloads.
 
+pub mod precision;
 pub mod report;
+pub mod solver;
 
 use std::time::Instant;
 

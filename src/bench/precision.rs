@@ -1,0 +1,1 @@
+//! f32 against f64 for primary visibility.
