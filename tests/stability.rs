@@ -333,3 +333,497 @@ fn a_shell_one_millionth_thick() {
         assert!((total - want).abs() <= bound, "at {y}: {total} vs {want} ± {bound:e}");
     }
 }
+
+// ===========================================================================
+// Span ends against a double-double reference
+//
+// Self-contained: everything this block needs is defined in it. For each
+// hard case the kernel's span ends (Solid::build + spans, a lone primitive)
+// are compared with the same crossings computed in double-double
+// (twofloat, about 106 bits) from the same f64 inputs: the world ray and
+// the leaf's composed `world_from_local` as stored; the inverse map, the
+// move into the local frame and the solve are all done in double-double.
+//
+// The error of an end is |t − t_ref| in units of
+//
+//     ε · (M + κ · L / |d_local|)
+//
+// where ε is f64's machine epsilon, M the magnitude of the hit (the largest
+// of |t|, the origin's and the hit point's largest coordinate), κ the
+// crossing's condition number (1/|cos| of the angle at a plane; R/√disc
+// for a quadric of largest radius R, which is r/h for a chord of half
+// length h, the existing tests' d/√(r² − d²)), and L the magnitude of the
+// local origin's terms (what the kernel's own noise estimate uses). So a
+// well-conditioned crossing is held to a fixed number of ulps of the hit's
+// magnitude, and a near-tangent one to that many times its condition.
+//
+// Worst errors measured (`cargo test --release --test stability
+// span_ends -- --nocapture` prints this table), against a bound of
+// REF_BOUND = 4 units:
+//
+//   class                                      units   ulps of M   dropped
+//   scales 1e-6 … 1e6 (4 primitives, rotated)   0.71    15          0
+//   translations 1e3 … 1e7                      0.39    21          0
+//   rotated frames                              0.69    3.0         0
+//   near-tangent r(1 − 1e-12)                   0.26    2.4e5       0
+//   near-tangent r(1 − 1e-12), rotated          0.59    6.6e5       0
+//   near-tangent r(1 − 1e-9), 1e3 r away        0.37    2.2e4       0
+//   near-tangent r(1 − 1e-12), 1e3 r away       -       -           all 180
+//   near-tangent r(1 + 1e-12), all placements   no span, as the reference
+//   cone rays near the apex (1e-3 … 1e-12)      0.60    2.5e7       0
+//   cylinder side rays (1e-2 … 1e-8 rad, axis)  0.47    8.7e7       0
+//
+// Every end is within one unit: the kernel's span ends are as accurate as
+// the rounding of its inputs allows. The large values in ulps of M are
+// the condition numbers at work (κ ≈ 7e5 at a 1e-12 gap, 1e8 at a 1e-8
+// grazing angle), not kernel error. The chords 1e-12 inside a primitive
+// 1e3 radii from the origin are dropped by policy: the gap is 9 ulps of
+// the coordinates, within the kernel's noise of tangency (TANGENT_ULPS).
+// ===========================================================================
+
+mod reference {
+    use glam::{DAffine3, DVec3};
+    use raycsg::model::Primitive;
+    use twofloat::TwoFloat as Dd;
+
+    fn dd(x: f64) -> Dd {
+        Dd::from(x)
+    }
+
+    /// A 3-vector in double-double.
+    #[derive(Clone, Copy)]
+    pub struct V([Dd; 3]);
+
+    impl V {
+        pub fn of(v: DVec3) -> Self {
+            Self([dd(v.x), dd(v.y), dd(v.z)])
+        }
+        pub fn hi(&self) -> DVec3 {
+            DVec3::new(self.0[0].hi(), self.0[1].hi(), self.0[2].hi())
+        }
+    }
+
+    /// The local ray of the world ray `(o, d)` under `world_from_local`,
+    /// inverted in double-double: `(o_local, d_local)`.
+    pub fn local_ray(m: &DAffine3, o: DVec3, d: DVec3) -> (V, V) {
+        let c = [m.matrix3.x_axis, m.matrix3.y_axis, m.matrix3.z_axis];
+        // a[i][j]: row i, column j.
+        let a = |i: usize, j: usize| dd(c[j][i]);
+        let cof = |i: usize, j: usize| {
+            let (r0, r1) = ((i + 1) % 3, (i + 2) % 3);
+            let (c0, c1) = ((j + 1) % 3, (j + 2) % 3);
+            a(r0, c0) * a(r1, c1) - a(r0, c1) * a(r1, c0)
+        };
+        let det = a(0, 0) * cof(0, 0) + a(0, 1) * cof(0, 1) + a(0, 2) * cof(0, 2);
+        // inverse[i][j] = cof(j, i) / det.
+        let inv = |i: usize, j: usize| cof(j, i) / det;
+        let apply = |v: [Dd; 3]| {
+            let mut out = [dd(0.0); 3];
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = inv(i, 0) * v[0] + inv(i, 1) * v[1] + inv(i, 2) * v[2];
+            }
+            V(out)
+        };
+        let t = m.translation;
+        let rel = [dd(o.x) - dd(t.x), dd(o.y) - dd(t.y), dd(o.z) - dd(t.z)];
+        (apply(rel), apply(V::of(d).0))
+    }
+
+    /// One end of the reference span: t and the condition number.
+    #[derive(Clone, Copy, Debug)]
+    pub struct End {
+        pub t: Dd,
+        pub kappa: f64,
+    }
+
+    /// An interval with its ends.
+    type Iv = (End, End);
+
+    /// `a < b`, also for infinities (which twofloat orders as invalid).
+    fn lt(a: Dd, b: Dd) -> bool {
+        if a.hi() == b.hi() { a.lo() < b.lo() } else { a.hi() < b.hi() }
+    }
+
+    fn inf(sign: f64) -> End {
+        End { t: dd(sign * f64::INFINITY), kappa: 0.0 }
+    }
+
+    fn clip(s: Iv, o: Dd, d: Dd, lo: f64, hi: f64, dlen: f64) -> Option<Iv> {
+        if d.hi() == 0.0 {
+            return (!lt(o, dd(lo)) && !lt(dd(hi), o)).then_some(s);
+        }
+        let kappa = dlen / d.hi().abs();
+        let ta = End { t: (dd(lo) - o) / d, kappa };
+        let tb = End { t: (dd(hi) - o) / d, kappa };
+        let (n, f) = if d.hi() > 0.0 { (ta, tb) } else { (tb, ta) };
+        let t0 = if lt(s.0.t, n.t) { n } else { s.0 };
+        let t1 = if lt(f.t, s.1.t) { f } else { s.1 };
+        (!lt(t1.t, t0.t)).then_some((t0, t1))
+    }
+
+    /// The quadric side `x² + y² + s z² − (w0 + wd t)²` along the ray:
+    /// the pieces of the line inside it (`<= 0`).
+    fn quadric(o: &V, d: &V, s: f64, w0: Dd, wd: Dd, big_r: f64) -> Vec<Iv> {
+        let [ox, oy, oz] = o.0;
+        let [dx, dy, dz] = d.0;
+        let s = dd(s);
+        let a = dx * dx + dy * dy + s * dz * dz - wd * wd;
+        let b = ox * dx + oy * dy + s * oz * dz - w0 * wd;
+        let c = ox * ox + oy * oy + s * oz * oz - w0 * w0;
+        if a.hi() == 0.0 {
+            // Parallel to the axis (cylinder) or to a generator (cone).
+            if b.hi() == 0.0 {
+                return if c.hi() <= 0.0 { vec![(inf(-1.0), inf(1.0))] } else { vec![] };
+            }
+            let t = End { t: -c / (dd(2.0) * b), kappa: f64::INFINITY };
+            return if b.hi() > 0.0 { vec![(inf(-1.0), t)] } else { vec![(t, inf(1.0))] };
+        }
+        let disc = b * b - a * c;
+        if disc.hi() <= 0.0 {
+            return if a.hi() > 0.0 { vec![] } else { vec![(inf(-1.0), inf(1.0))] };
+        }
+        let sq = disc.sqrt();
+        let q = if b.hi() >= 0.0 { -(b + sq) } else { sq - b };
+        let (mut x, mut y) = (q / a, c / q);
+        if lt(y, x) {
+            std::mem::swap(&mut x, &mut y);
+        }
+        let kappa = big_r * d.hi().length() / sq.hi();
+        let (x, y) = (End { t: x, kappa }, End { t: y, kappa });
+        if a.hi() > 0.0 { vec![(x, y)] } else { vec![(inf(-1.0), x), (y, inf(1.0))] }
+    }
+
+    /// The span of the local ray inside `prim`, if any.
+    pub fn span(prim: &Primitive, o: &V, d: &V) -> Option<Iv> {
+        let everything = (inf(-1.0), inf(1.0));
+        let dlen = d.hi().length();
+        let [ox, oy, oz] = o.0;
+        let [dx, dy, dz] = d.0;
+        match *prim {
+            Primitive::Sphere { r } => quadric(o, d, 1.0, dd(r), dd(0.0), r).pop(),
+            Primitive::Cuboid { min, max } => {
+                let s = clip(everything, ox, dx, min.x, max.x, dlen)?;
+                let s = clip(s, oy, dy, min.y, max.y, dlen)?;
+                clip(s, oz, dz, min.z, max.z, dlen)
+            }
+            Primitive::Cylinder { r, z0, z1 } => {
+                let side = quadric(o, d, 0.0, dd(r), dd(0.0), r).pop()?;
+                clip(side, oz, dz, z0, z1, dlen)
+            }
+            Primitive::Cone { r0, r1, z0, z1 } => {
+                let k = (dd(r1) - dd(r0)) / (dd(z1) - dd(z0));
+                let w0 = dd(r0) + k * (oz - dd(z0));
+                let wd = k * dz;
+                let mut hull: Option<Iv> = None;
+                for p in quadric(o, d, 0.0, w0, wd, r0.max(r1)) {
+                    let Some(p) = clip(p, oz, dz, z0, z1, dlen) else { continue };
+                    hull = Some(match hull {
+                        None => p,
+                        Some(h) => (
+                            if lt(p.0.t, h.0.t) { p.0 } else { h.0 },
+                            if lt(h.1.t, p.1.t) { p.1 } else { h.1 },
+                        ),
+                    });
+                }
+                hull.filter(|h| h.0.t.hi().is_finite() && h.1.t.hi().is_finite())
+            }
+            _ => None,
+        }
+    }
+}
+
+/// The unit of the reference errors (see the block's comment), measured,
+/// and the bound each class must meet in it.
+const REF_BOUND: f64 = 4.0;
+
+/// One class of hard cases: its worst error, the rays checked, and the
+/// number whose hit or miss the kernel decided differently from the
+/// reference within its stated tolerance (allowed: a span shorter than the
+/// tolerance is dropped, a chord within the noise of tangency is none).
+#[derive(Debug, Default)]
+struct RefWorst {
+    worst: f64,
+    worst_ulps: f64,
+    rays: usize,
+    ends: usize,
+    dropped: usize,
+}
+
+/// Checks every ray of `rays` against `s` (a lone primitive), updates
+/// `acc`, and panics naming `what` if an end is off by more than the bound.
+fn check_against_reference(what: &str, s: &Solid, rays: &[Ray], acc: &mut RefWorst) {
+    use twofloat::TwoFloat;
+    assert_eq!(s.leaves().len(), 1, "{what}: a lone primitive");
+    let leaf = &s.leaves()[0];
+    let m = &leaf.world_from_local;
+    let inv = &leaf.local_from_world;
+    let size = leaf.prim.local_bounds().diagonal();
+    for ray in rays {
+        acc.rays += 1;
+        let (o, d) = reference::local_ray(m, ray.origin, ray.dir);
+        let want = reference::span(&leaf.prim, &o, &d);
+        let got = s.spans(ray, f64::NEG_INFINITY, f64::INFINITY);
+        let eps = s.tolerance().for_ray(ray.origin);
+        let got: Vec<_> = got.as_slice().iter().map(|x| (x.enter.t, x.exit.t)).collect();
+        let mag = (inv.matrix3.abs() * ray.origin.abs() + inv.translation.abs()).max_element() + size;
+        let noise = raycsg::tol::TANGENT_ULPS * f64::EPSILON * mag;
+        let dlen = d.hi().length();
+        match (want, got.as_slice()) {
+            (None, []) => {}
+            (Some((a, b)), []) => {
+                // Allowed only when the tolerance drops it or the kernel's
+                // noise says tangent: a chord no longer than what a move of
+                // the ray by `noise` can close.
+                let len = (b.t - a.t).hi();
+                let closable = len <= eps || 0.5 * len * dlen <= (2.0 * size * noise).sqrt();
+                assert!(closable, "{what}: kernel lost a span of length {len:e} on {ray:?}");
+                acc.dropped += 1;
+            }
+            (None, [g]) => panic!("{what}: kernel found {g:?} where the reference has none, on {ray:?}"),
+            (Some((a, b)), [g]) => {
+                for (got, end) in [(g.0, a), (g.1, b)] {
+                    let t = end.t.hi();
+                    let hit = ray.origin + ray.dir * t;
+                    let big_m = t.abs().max(ray.origin.abs().max_element()).max(hit.abs().max_element());
+                    let unit = f64::EPSILON * (big_m + end.kappa * mag / dlen);
+                    let err = (TwoFloat::from(got) - end.t).hi().abs();
+                    let e = err / unit;
+                    assert!(
+                        e <= REF_BOUND,
+                        "{what}: end {got} vs reference {t} (κ {:.3e}): {e:.1} units > {REF_BOUND}, on {ray:?}",
+                        end.kappa
+                    );
+                    acc.worst = acc.worst.max(e);
+                    acc.worst_ulps = acc.worst_ulps.max(err / (f64::EPSILON * big_m));
+                    acc.ends += 1;
+                }
+            }
+            (_, many) => panic!("{what}: a lone convex primitive gave {many:?}"),
+        }
+    }
+}
+
+/// A reproducible stream in [0, 1).
+struct RefRng(u64);
+
+impl RefRng {
+    fn unit(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn dir(&mut self) -> DVec3 {
+        let z = 2.0 * self.unit() - 1.0;
+        let phi = std::f64::consts::TAU * self.unit();
+        let s = (1.0 - z * z).sqrt();
+        DVec3::new(s * phi.cos(), s * phi.sin(), z)
+    }
+}
+
+/// `n` rays aimed at random points of the solid's box, from twice its size away.
+fn ref_probe_rays(s: &Solid, n: usize, rng: &mut RefRng) -> Vec<Ray> {
+    let b = s.bounds();
+    let (c, size) = (b.center(), b.diagonal());
+    (0..n)
+        .map(|_| {
+            let p = DVec3::new(rng.unit(), rng.unit(), rng.unit()) - 0.5;
+            let target = c + p * (b.max - b.min) * 0.9;
+            let d = rng.dir();
+            Ray::new(target - d * size * 2.0, d)
+        })
+        .collect()
+}
+
+const REF_PRIMS: [&str; 4] = [
+    "Sphere(r: 1)",
+    "Box(size: (1, 2, 3), center: true)",
+    "Cylinder(r: 1, h: 2, center: true)",
+    "Cone(r1: 1, r2: 0.25, h: 2, center: true)",
+];
+
+fn ref_placed(p: &str, scale: f64, rot: (f64, f64, f64), shift: DVec3) -> Solid {
+    solid(&format!(
+        "Union(children: [{p}], scale: {}, rotate: ({}, {}, {}), translate: ({}, {}, {}))",
+        n(scale),
+        n(rot.0),
+        n(rot.1),
+        n(rot.2),
+        n(shift.x),
+        n(shift.y),
+        n(shift.z)
+    ))
+}
+
+#[test]
+fn span_ends_match_a_double_double_reference() {
+    let mut rng = RefRng(0xD1B5_4A32_D192_ED03);
+    let mut table: Vec<(String, RefWorst)> = Vec::new();
+    let zero = DVec3::ZERO;
+    let rots = [(0.0, 0.0, 0.0), (30.0, 40.0, 50.0), (90.0, 0.0, 45.0), (0.1, 33.3, 77.7)];
+
+    // Scales 1e-6 … 1e6, every primitive, unrotated and rotated.
+    let mut acc = RefWorst::default();
+    for p in REF_PRIMS {
+        for scale in [1e-6, 1e-3, 1.0, 1e3, 1e6] {
+            for rot in [rots[0], rots[3]] {
+                let s = ref_placed(p, scale, rot, zero);
+                let rays = ref_probe_rays(&s, 60, &mut rng);
+                check_against_reference(&format!("{p} at scale {scale} {rot:?}"), &s, &rays, &mut acc);
+            }
+        }
+    }
+    table.push(("scales 1e-6 … 1e6".into(), acc));
+
+    // Translations up to 1e7 (rays from near the model).
+    let mut acc = RefWorst::default();
+    for p in REF_PRIMS {
+        for shift in [1e3, 1e5, 1e7] {
+            let offset = DVec3::new(shift, -0.5 * shift, 0.25 * shift);
+            let s = ref_placed(p, 1.0, rots[1], offset);
+            let rays = ref_probe_rays(&s, 60, &mut rng);
+            check_against_reference(&format!("{p} at {offset}"), &s, &rays, &mut acc);
+        }
+    }
+    table.push(("translations 1e3 … 1e7".into(), acc));
+
+    // Rotated frames, at unit scale.
+    let mut acc = RefWorst::default();
+    for p in REF_PRIMS {
+        for rot in rots {
+            let s = ref_placed(p, 1.0, rot, zero);
+            let rays = ref_probe_rays(&s, 60, &mut rng);
+            check_against_reference(&format!("{p} rotated {rot:?}"), &s, &rays, &mut acc);
+        }
+    }
+    table.push(("rotated frames".into(), acc));
+
+    // Near-tangent rays, r(1 − 1e-12) and r(1 + 1e-12), from random
+    // directions, for the sphere, the cylinder side and the cone side (at
+    // the height where its radius is 3r/4), under rotation and translation.
+    for (place, rot, far) in [("", rots[0], 0.0), (", rotated", rots[1], 0.0), (", 1e3 r away", rots[3], 1e3)]
+    {
+        let (mut inside, mut outside, mut wider) =
+            (RefWorst::default(), RefWorst::default(), RefWorst::default());
+        for r in [1e-6, 1.0, 1e6] {
+            let shift = far * r;
+            let offset = DVec3::new(shift, 0.3 * shift, -0.7 * shift);
+            let ball = ref_placed(&format!("Sphere(r: {})", n(r)), 1.0, rot, offset);
+            let tube = ref_placed(
+                &format!("Cylinder(r: {}, h: {}, center: true)", n(r), n(4.0 * r)),
+                1.0,
+                rot,
+                offset,
+            );
+            let cone = ref_placed(&format!("Cone(r1: {}, r2: 0, h: {})", n(r), n(r)), 1.0, rot, offset);
+            for (what, s, rc, z) in
+                [("sphere", &ball, r, 0.0), ("cylinder", &tube, r, 0.0), ("cone", &cone, 0.75 * r, 0.25 * r)]
+            {
+                let m = s.leaves()[0].world_from_local;
+                let mut gaps = vec![(1.0 - 1e-12, &mut inside), (1.0 + 1e-12, &mut outside)];
+                if far > 0.0 {
+                    gaps.push((1.0 - 1e-9, &mut wider));
+                }
+                for (q, acc) in gaps {
+                    let rays: Vec<Ray> = (0..20)
+                        .map(|_| {
+                            let phi = std::f64::consts::TAU * rng.unit();
+                            let (d, u) = if what == "sphere" {
+                                let d = rng.dir();
+                                let u = d.any_orthonormal_vector();
+                                let w = d.cross(u);
+                                (d, u * phi.cos() + w * phi.sin())
+                            } else {
+                                let d = DVec3::new(phi.cos(), phi.sin(), 0.0);
+                                (d, DVec3::new(-d.y, d.x, 0.0))
+                            };
+                            let p = u * (rc * q) + DVec3::new(0.0, 0.0, z);
+                            let o = p - d * (10.0 * r);
+                            Ray::new(m.transform_point3(o), m.transform_vector3(d))
+                        })
+                        .collect();
+                    let label = format!("{what} r {r} at {q} {rot:?} + {offset}");
+                    check_against_reference(&label, s, &rays, acc);
+                }
+            }
+        }
+        // Near the origin every chord 1e-12 inside is kept; 1e3 radii away
+        // the gap (9 ulps of the coordinates) is within the kernel's noise
+        // of tangency, and check_against_reference has checked that each
+        // dropped chord is one that noise can close.
+        if far == 0.0 {
+            assert_eq!(inside.dropped, 0, "near-tangent{place}: chords lost");
+        } else {
+            assert_eq!(wider.dropped, 0, "near-tangent 1e-9{place}: chords lost");
+            table.push((format!("near-tangent r(1 − 1e-9){place}"), wider));
+        }
+        assert_eq!(outside.ends, 0, "near-tangent{place}: spans outside");
+        table.push((format!("near-tangent r(1 − 1e-12){place}"), inside));
+        table.push((format!("near-tangent r(1 + 1e-12){place}"), outside));
+    }
+
+    // Cone rays near the apex: from above, down into the cone within its
+    // half-angle, passing 1e-3 … 1e-12 of the height from the apex.
+    let mut acc = RefWorst::default();
+    for (rot, scale) in [(rots[0], 1.0), (rots[1], 1.0), (rots[3], 1e3)] {
+        let cone = ref_placed("Cone(r1: 1, r2: 0, h: 2)", scale, rot, zero);
+        let m = cone.leaves()[0].world_from_local;
+        let apex = DVec3::new(0.0, 0.0, 2.0);
+        for delta in [1e-3, 1e-6, 1e-9, 1e-12] {
+            let rays: Vec<Ray> = (0..20)
+                .map(|_| {
+                    let phi = std::f64::consts::TAU * rng.unit();
+                    // Half-angle atan(1/2): slopes below 0.4 enter by the side.
+                    let slope = 0.4 * rng.unit();
+                    let d = DVec3::new(slope * phi.cos(), slope * phi.sin(), -1.0).normalize();
+                    let off = d.any_orthonormal_vector() * (2.0 * delta);
+                    let o = apex + off - d * 3.0;
+                    Ray::new(m.transform_point3(o), m.transform_vector3(d))
+                })
+                .collect();
+            check_against_reference(
+                &format!("cone apex δ {delta} {rot:?} × {scale}"),
+                &cone,
+                &rays,
+                &mut acc,
+            );
+        }
+    }
+    table.push(("cone rays near the apex".into(), acc));
+
+    // Cylinder side rays: nearly along the axis (angles 1e-2 … 1e-8),
+    // entering or leaving through the side at a grazing angle, and exactly
+    // along the axis at half the radius.
+    let mut acc = RefWorst::default();
+    for (rot, scale) in [(rots[0], 1.0), (rots[1], 1.0), (rots[3], 1e-3)] {
+        let tube = ref_placed("Cylinder(r: 1, h: 2, center: true)", scale, rot, zero);
+        let m = tube.leaves()[0].world_from_local;
+        for theta in [1e-2, 1e-4, 1e-6, 1e-8, 0.0] {
+            let rays: Vec<Ray> = (0..20)
+                .map(|_| {
+                    let phi = std::f64::consts::TAU * rng.unit();
+                    let d = DVec3::new(theta * phi.cos(), theta * phi.sin(), 1.0).normalize();
+                    // Crossing the side at a random height.
+                    let rho = if theta == 0.0 { 0.5 } else { 1.0 };
+                    let p = DVec3::new(rho * phi.cos(), rho * phi.sin(), 2.0 * rng.unit() - 1.0);
+                    let o = p - d * 3.0;
+                    Ray::new(m.transform_point3(o), m.transform_vector3(d))
+                })
+                .collect();
+            check_against_reference(
+                &format!("cylinder side θ {theta} {rot:?} × {scale}"),
+                &tube,
+                &rays,
+                &mut acc,
+            );
+        }
+    }
+    table.push(("cylinder side rays".into(), acc));
+
+    println!("| class | worst, units of ε(M + κL/|d|) | worst, ulps of M | rays | ends | spans dropped |");
+    println!("|---|---|---|---|---|---|");
+    for (class, w) in &table {
+        println!(
+            "| {class} | {:.2} | {:.2e} | {} | {} | {} |",
+            w.worst, w.worst_ulps, w.rays, w.ends, w.dropped
+        );
+    }
+}
