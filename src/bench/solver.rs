@@ -533,7 +533,9 @@ pub fn section(quick: bool) -> Result<Section> {
          coordinate of the origin or the primitive: the error as a multiple of what rounding the \
          inputs by one ulp causes anyway. Near 1 is as good as f64 allows.\n\n{scaled}\n\
          **Time per ray** (ns, coefficients and roots, best of {runs} runs, the solvers timed in \
-         turn in each run on the same black-boxed rays, one thread):\n\n{times}\n\
+         turn in each run on the same black-boxed rays, one thread). The stable and kernel columns \
+         use `mul_add`, which in a build for baseline x86-64 (no FMA instruction enabled) is a call \
+         to the C library's `fma`, part of their extra time:\n\n{times}\n\
          What it shows: on the same coefficients the stable quadratic gains little over the \
          naive one (compare the first two columns): in a ray tracer the damage is done before the \
          roots, in `c = o·o − r²`, which cancels at the scale of `|o|²` whatever the \
