@@ -311,11 +311,9 @@ impl Class {
             while made < n && tries < 100 * n {
                 tries += 1;
                 let c = self.case(prim.clone(), scale, &mut rng);
-                if let Some(r) = reference(&c) {
-                    if inside_slab(&prim, &c, &r) {
-                        out.push(c);
-                        made += 1;
-                    }
+                if reference(&c).is_some_and(|r| inside_slab(&prim, &c, &r)) {
+                    out.push(c);
+                    made += 1;
                 }
             }
         }
