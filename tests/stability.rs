@@ -372,6 +372,8 @@ fn a_shell_one_millionth_thick() {
 //   near-tangent r(1 + 1e-12), all placements   no span, as the reference
 //   cone rays near the apex (1e-3 … 1e-12)      0.60    2.5e7       0
 //   cylinder side rays (1e-2 … 1e-8 rad, axis)  0.47    8.7e7       0
+//   cone rays along a generator (± 1e-3 … 0)    0.50    1.2e2       0
+//   rays from 1e3 … 1e6 away (rotated)          0.91    6.4         0
 //
 // Every end is within one unit: the kernel's span ends are as accurate as
 // the rounding of its inputs allows. The large values in ulps of M are
@@ -817,6 +819,53 @@ fn span_ends_match_a_double_double_reference() {
         }
     }
     table.push(("cylinder side rays".into(), acc));
+
+    // Cone rays nearly along a generator (a ≈ 0 in the quadratic), for a
+    // cone and a frustum, within 1e-3 … 1e-12 rad of it and exactly along it.
+    let mut acc = RefWorst::default();
+    for (rot, scale) in [(rots[0], 1.0), (rots[1], 1.0), (rots[3], 1e3)] {
+        for p in ["Cone(r1: 1, r2: 0, h: 2)", "Cone(r1: 1, r2: 0.5, h: 2)"] {
+            let cone = ref_placed(p, scale, rot, zero);
+            let m = cone.leaves()[0].world_from_local;
+            let slope = if p.contains("0.5") { 0.5 } else { 1.0 };
+            for ang in [1e-3, 1e-6, 1e-9, 1e-12, 0.0] {
+                let rays: Vec<Ray> = (0..20)
+                    .map(|_| {
+                        let phi = std::f64::consts::TAU * rng.unit();
+                        let rim = DVec3::new(phi.cos(), phi.sin(), 0.0);
+                        // From the base rim up the side: −slope per 2 of height.
+                        let g = (DVec3::new(0.0, 0.0, 2.0) - rim * slope).normalize();
+                        let d = (g + g.any_orthonormal_vector() * (ang * (rng.unit() - 0.5))).normalize();
+                        // A point at height 0.5, from 0.9 to 1.05 of the radius there.
+                        let w = 1.0 - 0.25 * slope;
+                        let o = rim * (w * (0.9 + 0.15 * rng.unit())) + DVec3::new(0.0, 0.0, 0.5) - d * 3.0;
+                        Ray::new(m.transform_point3(o), m.transform_vector3(d))
+                    })
+                    .collect();
+                check_against_reference(
+                    &format!("{p} along a generator ± {ang} {rot:?}"),
+                    &cone,
+                    &rays,
+                    &mut acc,
+                );
+            }
+        }
+    }
+    table.push(("cone rays along a generator".into(), acc));
+
+    // Rays from far away: 1e3 … 1e6 model sizes, every primitive, rotated.
+    let mut acc = RefWorst::default();
+    for p in REF_PRIMS {
+        for far in [1e3, 1e5, 1e6] {
+            let s = ref_placed(p, 1.0, rots[1], DVec3::new(10.0, 5.0, 3.0));
+            let rays: Vec<Ray> = ref_probe_rays(&s, 40, &mut rng)
+                .into_iter()
+                .map(|r| Ray::new(r.origin - r.dir * far, r.dir))
+                .collect();
+            check_against_reference(&format!("{p}, rays from {far} away"), &s, &rays, &mut acc);
+        }
+    }
+    table.push(("rays from 1e3 … 1e6 away".into(), acc));
 
     println!("| class | worst, units of ε(M + κL/|d|) | worst, ulps of M | rays | ends | spans dropped |");
     println!("|---|---|---|---|---|---|");
