@@ -875,28 +875,28 @@ pub fn tangent_rays(k: i32, sign: f64, n: usize) -> Vec<Ray> {
 
 /// What the measured speed ratios (f32 over f64, same tracer; the last
 /// scene is a lone sphere, where the work is the leaf's arithmetic) say.
-fn speed_verdict(ratios: &[(&str, f64)]) -> String {
+fn speed_verdict(ratios: &[(&str, f64)], spread: f64) -> String {
     let lone = ratios.last().map_or(1.0, |r| r.1);
     let best = ratios.iter().map(|r| r.1).fold(0.0, f64::max);
     let mut out = String::new();
-    if (0.9..1.1).contains(&lone) {
+    if (lone - 1.0).abs() <= spread.max(0.1) {
         out.push_str(
             "On a lone sphere, where a ray costs its leaf's arithmetic, the two types run at the same \
-             speed: scalar f32 operations cost what f64 ones do on a 64-bit core. ",
+             speed within that noise: scalar f32 operations cost what f64 ones do on a 64-bit core. ",
         );
     } else {
         out.push_str(&format!("On a lone sphere f32 runs at {lone:.2}× f64. "));
     }
-    if best > 1.1 {
+    if best - 1.0 > spread.max(0.1) {
         out.push_str(
-            "Where f32 is faster, on the trees, the gain comes from data size: this tracer's span \
-             lists are copied at every boolean node, and an f32 span is 16 bytes against 24. That is \
-             a memory gain, not an arithmetic one, and a kernel that copies less (the f64 kernel \
+            "Where f32 is faster beyond that noise, on the trees, the likely source is data size \
+             rather than arithmetic (not profiled): this tracer copies span lists at every boolean \
+             node, and an f32 span is 16 bytes against 24; a kernel that copies less (the f64 kernel \
              gathers a union's spans once, and visits only the children its BVH says a ray meets) \
-             keeps less of it. ",
+             would keep less of it. ",
         );
     } else {
-        out.push_str("Scalar f32 is not faster here. ");
+        out.push_str("Scalar f32 is not measurably faster here, on any scene. ");
     }
     out.push_str(
         "The larger gain f32 could bring, twice the SIMD width (8 lanes per AVX register instead of 4, \
@@ -1098,7 +1098,7 @@ pub fn section(quick: bool) -> Result<Section> {
          gaps of about 1e-14.\n",
         ratios.iter().map(|(n, r)| format!("{r:.2}× on {n}")).collect::<Vec<_>>().join(", "),
         100.0 * spread,
-        speed_verdict(&ratios),
+        speed_verdict(&ratios, spread),
         w as usize * 4
     ));
     Ok(Section {
