@@ -11,6 +11,7 @@
 //!   computes them) and [`roots`] (Kahan's discriminant, `q = −(b ± √disc)`);
 //! * **naive, moved**: [`naive_roots`] after moving the origin to the point
 //!   of the line nearest the primitive's centre, as `Leaf::span` does;
+//! * **stable, moved**: [`roots`] with FMA coefficients after the move;
 //! * **kernel**: what `Leaf::span` does: the move, then
 //!   [`Primitive::local_span`] (the `(r − d)(r + d)` form for the sphere and
 //!   the cylinder side, [`roots`] for the cone), with the same noise estimate.
@@ -53,13 +54,15 @@ pub enum Solver {
     Stable,
     /// Textbook coefficients and roots after the kernel's move of the origin.
     NaiveMoved,
+    /// FMA coefficients and the stable roots after the move.
+    StableMoved,
     /// The kernel's own leaf solve: the move, then the primitive's span.
     Kernel,
 }
 
 impl Solver {
     /// All of them, in table order.
-    pub const ALL: [Self; 4] = [Self::Naive, Self::Stable, Self::NaiveMoved, Self::Kernel];
+    pub const ALL: [Self; 5] = [Self::Naive, Self::Stable, Self::NaiveMoved, Self::StableMoved, Self::Kernel];
 
     /// The column heading.
     #[must_use]
@@ -68,6 +71,7 @@ impl Solver {
             Self::Naive => "naive",
             Self::Stable => "stable",
             Self::NaiveMoved => "naive, moved",
+            Self::StableMoved => "stable, moved",
             Self::Kernel => "kernel",
         }
     }
@@ -90,6 +94,11 @@ impl Solver {
                 let (o, tc, _) = moved(c);
                 let (a, b, cc) = coefficients(&c.prim, o, c.d, false);
                 naive_roots(a, b, cc).map(|(x, y)| (x + tc, y + tc))
+            }
+            Self::StableMoved => {
+                let (o, tc, _) = moved(c);
+                let (a, b, cc) = coefficients(&c.prim, o, c.d, true);
+                roots(a, b, cc).map(|(x, y)| (x + tc, y + tc))
             }
             Self::Kernel => {
                 let (o, tc, prec) = moved(c);
@@ -447,8 +456,8 @@ pub fn stats(solver: Solver, cases: &[Case]) -> Stats {
 /// Nanoseconds per ray of each solver over `cases`, best of `runs`, the
 /// solvers timed in turn within each run.
 #[must_use]
-pub fn timings(cases: &[Case], runs: usize) -> [f64; 4] {
-    let mut best = [f64::INFINITY; 4];
+pub fn timings(cases: &[Case], runs: usize) -> [f64; 5] {
+    let mut best = [f64::INFINITY; 5];
     for _ in 0..runs.max(1) {
         for (i, solver) in Solver::ALL.into_iter().enumerate() {
             let start = Instant::now();
@@ -501,7 +510,7 @@ pub fn section(quick: bool) -> Result<Section> {
         let st = Solver::ALL.map(|s| stats(s, &cases));
         let ns = timings(&cases, runs);
         let name = class.name();
-        let row = |f: &dyn Fn(usize) -> String| (0..4).map(f).collect::<Vec<_>>().join(" | ");
+        let row = |f: &dyn Fn(usize) -> String| (0..Solver::ALL.len()).map(f).collect::<Vec<_>>().join(" | ");
         errs.push_str(&format!("| {name} | {} |\n", row(&|i| cell(&st[i]))));
         scaled.push_str(&format!("| {name} | {} |\n", row(&|i| short(st[i].max_scaled))));
         times.push_str(&format!("| {name} | {} |\n", row(&|i| format!("{:.1}", ns[i]))));
@@ -515,11 +524,12 @@ pub fn section(quick: bool) -> Result<Section> {
         "Each class has {n} rays against each of a sphere, a cylinder's side and a cone's side \
          (3 × {n}), every one crossing the side twice by the reference. Rays are given in the \
          primitive's local frame (an identity leaf transform, so the world-to-local map is exact); \
-         the four solvers are described in `bench::solver`: **naive** (textbook coefficients and \
+         the five solvers are described in `bench::solver`: **naive** (textbook coefficients and \
          roots on the ray as given), **stable** (FMA coefficients, Kahan's discriminant and the \
-         `q = −(b ± √disc)` roots on the ray as given), **naive, moved** (textbook, after the \
-         kernel's move of the origin to the point nearest the centre) and **kernel** (the move and \
-         the primitive's own span, as `Leaf::span`). The reference is the same equation solved in \
+         `q = −(b ± √disc)` roots on the ray as given), **naive, moved** and **stable, moved** (the \
+         same after the kernel's move of the origin to the point nearest the centre) and **kernel** \
+         (the move and the primitive's own span, as `Leaf::span`: the `(r − d)(r + d)` form for the \
+         sphere and the cylinder, the stable roots for the cone). The reference is the same equation solved in \
          double-double from the same f64 inputs, without the move.\n\n\
          **Error in ulps of t**: `|t − t_ref| / ulp(t_ref)`, the worse of the two crossings of a \
          ray; median / 99th percentile / max per class. \"lost\" counts rays whose chord the \
@@ -542,8 +552,9 @@ pub fn section(quick: bool) -> Result<Section> {
          from up to 10⁸ ulps (and lost chords at 1e8) to about one ulp, and near-tangent rays to \
          within one condition-scaled ulp. Their errors in ulps of t, which grow as `1/√(2·10^-k)`, \
          are the rounding of the moved origin (one ulp of the radius) times the condition number: \
-         f64 cannot do better from a rounded origin, and the `(r − d)(r + d)` form is no more \
-         accurate there than the textbook roots after the move (the last two columns); the \
+         f64 cannot do better from a rounded origin, and once the origin is moved, neither the stable \
+         roots nor the `(r − d)(r + d)` form is more accurate there than the textbook roots (the last \
+         three columns); the \
          kernel's extra time pays for its noise estimate and the cap clipping, which decide \
          tangency and the slab. Near a surface (a small root next to a large one, the textbook \
          case for the stable form) the stable roots gain a factor of about 3 in ulps of t, but \
@@ -571,7 +582,8 @@ pub fn section(quick: bool) -> Result<Section> {
 mod tests {
     use super::*;
 
-    /// The kernel's condition-scaled error on near-tangent and far rays
+    /// The condition-scaled error of the stable solves after the move (the
+    /// kernel's, and the stable roots) on near-tangent and far rays
     /// stays within this many units. Reason: the move of the origin rounds
     /// it by about one ulp of the radius and the solve t by about one ulp
     /// (measured: below 1); the naive form on the ray as given cancels at
@@ -580,13 +592,15 @@ mod tests {
     const KERNEL_SCALED_ULPS: f64 = 4.0;
 
     #[test]
-    fn the_kernel_is_within_its_bound_where_the_naive_form_is_not() {
+    fn the_stable_solves_are_within_their_bound_where_the_naive_form_is_not() {
         for class in [Class::NearTangent(9), Class::NearTangent(12), Class::Far(1e5), Class::Far(1e8)] {
             let cases = class.cases(50);
             assert_eq!(cases.len(), 150, "{}", class.name());
-            let kernel = stats(Solver::Kernel, &cases);
-            assert_eq!(kernel.lost, 0, "{}", class.name());
-            assert!(kernel.max_scaled <= KERNEL_SCALED_ULPS, "{}: kernel {kernel:?}", class.name());
+            for solver in [Solver::StableMoved, Solver::Kernel] {
+                let s = stats(solver, &cases);
+                assert_eq!(s.lost, 0, "{} {}", class.name(), solver.name());
+                assert!(s.max_scaled <= KERNEL_SCALED_ULPS, "{}: {} {s:?}", class.name(), solver.name());
+            }
             let naive = stats(Solver::Naive, &cases);
             assert!(
                 naive.lost > 0 || naive.max_scaled > KERNEL_SCALED_ULPS,
