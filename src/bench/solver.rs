@@ -557,7 +557,7 @@ pub fn section(quick: bool) -> Result<Section> {
          three columns); the \
          kernel's extra time pays for its noise estimate and the cap clipping, which decide \
          tangency and the slab. Near a surface (a small root next to a large one, the textbook \
-         case for the stable form) the stable roots gain a factor of about 3 in ulps of t, but \
+         case for the stable form) the stable roots on the ray as given gain a factor of about 3 in ulps of t, but \
          every form stays within one or two condition-scaled ulps: the small t is known to a few \
          ulps of the radius, which is all the hit point can carry.\n"
     );
