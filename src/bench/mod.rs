@@ -1,8 +1,10 @@
 //! `raycsg bench`: rays per second of ray classification on fixed workloads.
 
 pub mod alloc;
+pub mod precision;
 pub mod report;
 pub mod scaling;
+pub mod solver;
 
 use std::time::Instant;
 
