@@ -62,6 +62,7 @@ impl Leaf {
     fn spans(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> SpanList {
         match &self.prim {
             Primitive::Mesh(mesh) => self.mesh_spans(mesh, id, ray, lo, hi, eps),
+            &Primitive::Torus { major, minor } => self.torus_spans(major, minor, id, ray, lo, hi, eps),
             _ => self.span(id, ray, lo, hi, eps).map_or_else(SpanList::new, |s| SpanList::single(s, eps)),
         }
     }
@@ -82,9 +83,11 @@ impl Leaf {
         list
     }
 
-    /// The world-space span of `ray` through this convex leaf, if any.
+    /// The local ray of `ray`, with its origin moved to the point nearest
+    /// the primitive's centre (so the solvers see small numbers), the shift
+    /// `tc` of `t` that move makes, and how precisely the ray is known.
     #[inline]
-    fn span(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> Option<Span> {
+    fn local_ray(&self, ray: &Ray) -> (DVec3, DVec3, f64, Precision) {
         let m = &self.local_from_world;
         let o = m.transform_point3(ray.origin);
         let d = m.transform_vector3(ray.dir);
@@ -92,10 +95,38 @@ impl Leaf {
         let mag = (m.matrix3.abs() * ray.origin.abs() + m.translation.abs()).max_element() + self.size;
         let noise = TANGENT_ULPS * f64::EPSILON * mag;
         let prec = Precision { noise, parallel: noise * d.length() / (o.length() + self.size) };
-        // Start the local ray near the primitive, so the solvers see small
-        // numbers; t values are shifted back afterwards.
         let tc = (self.center - o).dot(d) / d.length_squared();
-        let s = self.prim.local_span(o + d * tc, d, prec)?;
+        (o + d * tc, d, tc, prec)
+    }
+
+    /// The spans of a torus leaf (two at most), regularized at `eps`.
+    #[allow(clippy::too_many_arguments)]
+    fn torus_spans(
+        &self,
+        major: f64,
+        minor: f64,
+        id: u32,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        eps: f64,
+    ) -> SpanList {
+        let (o, d, tc, prec) = self.local_ray(ray);
+        let hit = |t: f64, part| Hit { t: t + tc, leaf: id, part, flip: false };
+        let local = crate::shape::torus::spans(major, minor, o, d, prec);
+        let mut list = SpanList::from_sorted(
+            local.into_iter().flatten().map(|s| Span::new(hit(s.t0, s.p0), hit(s.t1, s.p1))),
+            eps,
+        );
+        list.cull(lo - eps, hi + eps);
+        list
+    }
+
+    /// The world-space span of `ray` through this convex leaf, if any.
+    #[inline]
+    fn span(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> Option<Span> {
+        let (o, d, tc, prec) = self.local_ray(ray);
+        let s = self.prim.local_span(o, d, prec)?;
         let (t0, t1) = (s.t0 + tc, s.t1 + tc);
         if !(t1 - t0 > eps) || t1 < lo - eps || t0 > hi + eps {
             return None;

@@ -72,6 +72,15 @@ pub enum Primitive {
         /// Top, > `z0`.
         z1: f64,
     },
+    /// A ring torus about +z centred at the origin: the points with
+    /// `(√(x² + y²) − major)² + z² <= minor²`. Not convex: a line is inside
+    /// it along two intervals at most.
+    Torus {
+        /// Radius of the tube's centre circle, > `minor`.
+        major: f64,
+        /// Radius of the tube, > 0.
+        minor: f64,
+    },
     /// A closed triangle mesh, not necessarily convex.
     Mesh(MeshRef),
 }
@@ -141,6 +150,24 @@ impl Primitive {
         Ok(Self::Cone { r0, r1, z0, z1: z0 + h })
     }
 
+    /// A ring torus about +z: tube radius `minor` around the circle of
+    /// radius `major` in the z = 0 plane.
+    ///
+    /// # Errors
+    /// If a radius is not a finite positive number, or `minor >= major`
+    /// (a horn or spindle torus, whose tube reaches or crosses the axis).
+    pub fn torus(major: f64, minor: f64) -> Result<Self, GeomError> {
+        let major = positive("torus major radius", major)?;
+        let minor = positive("torus minor radius", minor)?;
+        if minor >= major {
+            return Err(GeomError(format!(
+                "torus minor radius {minor} must be less than its major radius {major}: horn and \
+                 spindle tori (minor >= major) are not supported"
+            )));
+        }
+        Ok(Self::Torus { major, minor })
+    }
+
     /// The short name of the primitive's kind, as used in leaf labels.
     #[must_use]
     pub fn kind_name(&self) -> &'static str {
@@ -149,6 +176,7 @@ impl Primitive {
             Self::Cuboid { .. } => "box",
             Self::Cylinder { .. } => "cylinder",
             Self::Cone { .. } => "cone",
+            Self::Torus { .. } => "torus",
             Self::Mesh(_) => "mesh",
         }
     }
@@ -157,7 +185,7 @@ impl Primitive {
     /// interval at most.
     #[must_use]
     pub fn is_convex(&self) -> bool {
-        !matches!(self, Self::Mesh(_))
+        !matches!(self, Self::Mesh(_) | Self::Torus { .. })
     }
 }
 

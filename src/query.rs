@@ -150,6 +150,23 @@ fn section_end(leaf: &Leaf, y0: f64, s: f64) -> Option<DVec3> {
     Some(DVec3::new(p.x, y0, p.z))
 }
 
+/// The points where the plane `y = y0` cuts the centre circle of a torus
+/// leaf of major radius `major` (the circle is inside the torus, under any
+/// affine map), if it does.
+fn torus_core_points(leaf: &Leaf, major: f64, y0: f64) -> impl Iterator<Item = DVec3> {
+    let m = &leaf.world_from_local;
+    let (c, e1, e2) = (m.translation, m.matrix3.x_axis * major, m.matrix3.y_axis * major);
+    // c.y + e1.y cos θ + e2.y sin θ = c.y + a cos(θ − φ) = y0.
+    let a = e1.y.hypot(e2.y);
+    let w = y0 - c.y;
+    let hit = a > 0.0 && w.abs() <= a;
+    let (phi, delta) = (e2.y.atan2(e1.y), (w / a).clamp(-1.0, 1.0).acos());
+    [phi + delta, phi - delta]
+        .into_iter()
+        .filter(move |_| hit)
+        .map(move |th| c + e1 * th.cos() + e2 * th.sin())
+}
+
 impl Solid {
     /// Classifies a point as inside, outside or on the boundary.
     ///
@@ -446,10 +463,24 @@ impl Solid {
                 // covers A) holds an end of A's section, and a hole an end
                 // of B's. Those ends are sampled, and rays across the row
                 // run through them.
+                // A torus's section ends in x lie on its convex hull, so its
+                // support finds them too; the points of its centre circle in
+                // the row are inside it.
                 let mut ends_z: Vec<f64> = Vec::new();
+                let in_row = |l: &&Leaf| l.bounds.min.y <= y && y <= l.bounds.max.y;
+                for l in leaves.iter().filter(in_row).take(MAX_CLIMB_LEAVES) {
+                    if let Primitive::Torus { major, .. } = l.prim {
+                        for p in torus_core_points(l, major, y) {
+                            x_hints.push(p.x);
+                            ends_z.push(p.z);
+                        }
+                    }
+                }
                 for l in leaves
                     .iter()
-                    .filter(|l| l.prim.is_convex() && l.bounds.min.y <= y && y <= l.bounds.max.y)
+                    .filter(|l| {
+                        (l.prim.is_convex() || matches!(l.prim, Primitive::Torus { .. })) && in_row(l)
+                    })
                     .take(MAX_CLIMB_LEAVES)
                 {
                     let (Some(lo), Some(hi)) = (section_end(l, y, -1.0), section_end(l, y, 1.0)) else {

@@ -33,6 +33,8 @@ pub enum Part {
     Bottom,
     /// The top cap (z = z1) of a cylinder or cone.
     Top,
+    /// The surface of a torus.
+    Torus,
     /// A triangle of a mesh, by its index in the mesh.
     Facet(u32),
 }
@@ -52,6 +54,7 @@ impl Part {
             Self::Side => 7,
             Self::Bottom => 8,
             Self::Top => 9,
+            Self::Torus => 10,
             Self::Facet(k) => 16 + u64::from(k),
         }
     }
@@ -70,6 +73,7 @@ impl Part {
             Self::Side => "side",
             Self::Bottom => "bottom cap",
             Self::Top => "top cap",
+            Self::Torus => "surface",
             Self::Facet(_) => "facet",
         }
     }
@@ -159,6 +163,18 @@ impl SpanList {
         raw.sort_by(|a, b| a.enter.t.total_cmp(&b.enter.t));
         let mut out = Self::new();
         for s in raw {
+            out.push_raw(s, eps);
+        }
+        out.drop_short(eps);
+        out
+    }
+
+    /// A list from spans already sorted by entry and not overlapping (a
+    /// primitive's own intervals), fused and regularized at `eps`.
+    #[must_use]
+    pub fn from_sorted(spans: impl IntoIterator<Item = Span>, eps: f64) -> Self {
+        let mut out = Self::new();
+        for s in spans {
             out.push_raw(s, eps);
         }
         out.drop_short(eps);

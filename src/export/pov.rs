@@ -11,7 +11,8 @@
 //!   shadows. The ambient light goes in `global_settings`, `max_depth` is
 //!   `max_trace_level`.
 //! * Objects: `union`, `intersection` and `difference` of `sphere`, `box`,
-//!   `cylinder` and `cone`, each node's `parent_from_local` as a `matrix`.
+//!   `cylinder`, `cone`, `torus` (turned from POV-Ray's y axis to z) and
+//!   `mesh2`, each node's `parent_from_local` as a `matrix`.
 //! * Materials: `texture { pigment { .. } finish { ambient diffuse phong
 //!   phong_size reflection } }` on the node that sets the material (before
 //!   its `matrix`, so the texture moves with the node, as in raycsg), with
@@ -172,6 +173,11 @@ fn primitive(out: &mut String, p: &Primitive) {
         }
         Primitive::Cone { r0, r1, z0, z1 } => {
             write!(out, "cone {{ <0, 0, {}>, {}, <0, 0, {}>, {}", Num(z0), Num(r0), Num(z1), Num(r1))
+        }
+        // POV-Ray's torus lies in its x–z plane about the y axis: turned
+        // a quarter about x, its axis is raycsg's z.
+        Primitive::Torus { major, minor } => {
+            write!(out, "torus {{ {}, {} rotate <90, 0, 0>", Num(major), Num(minor))
         }
         Primitive::Mesh(ref m) => {
             // A mesh2 with an inside vector is a solid in POV-Ray's CSG.

@@ -1,7 +1,8 @@
 //! Writes a [`Model`] as OpenSCAD source in the CSG subset that
 //! [`crate::scene::scad`] reads: `multmatrix` for each node's
 //! `parent_from_local` (left out when it is the identity), `color` for its
-//! colour, `sphere`, `cube` and `cylinder` for the primitives, and
+//! colour, `sphere`, `cube`, `cylinder`, `polyhedron` and (for a torus)
+//! `rotate_extrude() translate([R, 0]) circle(r)` for the primitives, and
 //! `union`, `intersection` and `difference` blocks. Reading the text back
 //! gives the same solid: every number is written exactly, and the only
 //! changes are extra unions (the reader's root, and one per transform or
@@ -113,6 +114,14 @@ fn primitive(out: &mut String, p: &Primitive) {
         Primitive::Cone { r0, r1, z0, z1 } => {
             translate(out, DVec3::new(0.0, 0.0, z0));
             let _ = writeln!(out, "cylinder(h = {}, r1 = {}, r2 = {});", Num(z1 - z0), Num(r0), Num(r1));
+        }
+        Primitive::Torus { major, minor } => {
+            let _ = writeln!(
+                out,
+                "rotate_extrude($fn = {FN}) translate([{}, 0]) circle(r = {}, $fn = {FN});",
+                Num(major),
+                Num(minor)
+            );
         }
         Primitive::Mesh(ref m) => {
             // OpenSCAD lists a polyhedron's faces clockwise seen from outside.

@@ -2,10 +2,11 @@
 //!
 //! Each primitive answers for a local ray `o + t d` (d need not be unit:
 //! t is the caller's world parameter, since affine maps preserve it). The
-//! four analytic primitives are convex, so a ray is inside each of them
-//! along one interval at most; [`LocalSpan`] is that interval with the
-//! surface parts crossed at both ends. A mesh ([`crate::mesh::trimesh`])
-//! answers with a list of intervals instead.
+//! sphere, box, cylinder and cone are convex, so a ray is inside each of
+//! them along one interval at most; [`LocalSpan`] is that interval with the
+//! surface parts crossed at both ends. The torus ([`torus::spans`]) gives
+//! two at most, from the quartic solver of [`quartic`]; a mesh
+//! ([`crate::mesh::trimesh`]) answers with a list of intervals.
 
 use glam::DVec3;
 
@@ -17,7 +18,9 @@ pub mod cone;
 pub mod cuboid;
 pub mod cylinder;
 pub mod quadratic;
+pub mod quartic;
 pub mod sphere;
+pub mod torus;
 
 /// The interval where a local ray is inside a primitive.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -96,8 +99,9 @@ impl Primitive {
     /// [`Precision`]).
     ///
     /// # Panics
-    /// For a mesh, which is not convex: use
-    /// [`TriMesh::spans`](crate::mesh::trimesh::TriMesh::spans).
+    /// For a mesh or a torus, which are not convex: use
+    /// [`TriMesh::spans`](crate::mesh::trimesh::TriMesh::spans) or
+    /// [`torus::spans`].
     #[must_use]
     #[inline]
     pub fn local_span(&self, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
@@ -107,6 +111,7 @@ impl Primitive {
             Self::Cylinder { r, z0, z1 } => cylinder::span(r, z0, z1, o, d, prec),
             Self::Cone { r0, r1, z0, z1 } => cone::span(r0, r1, z0, z1, o, d, prec),
             Self::Mesh(_) => panic!("a mesh has several spans: call TriMesh::spans"),
+            Self::Torus { .. } => panic!("a torus has up to two spans: call torus::spans"),
         }
     }
 
@@ -118,6 +123,7 @@ impl Primitive {
             Self::Cuboid { .. } => cuboid::normal(part),
             Self::Cylinder { .. } => cylinder::normal(p, part),
             Self::Cone { r0, r1, z0, z1 } => cone::normal(r0, r1, z0, z1, p, part),
+            Self::Torus { major, .. } => torus::normal(major, p),
             Self::Mesh(ref m) => match part {
                 Part::Facet(tri) => m.normal(tri),
                 _ => DVec3::ZERO,
@@ -142,6 +148,7 @@ impl Primitive {
         let rim = |r: f64| glam::DVec2::new(v.x, v.y).normalize_or_zero() * r;
         match *self {
             Self::Mesh(ref m) => m.support(v),
+            Self::Torus { major, minor } => torus::support(major, minor, v),
             Self::Sphere { r } => v.normalize_or_zero() * r,
             Self::Cuboid { min, max } => {
                 DVec3::new(pick(v.x, min.x, max.x), pick(v.y, min.y, max.y), pick(v.z, min.z, max.z))
@@ -176,6 +183,7 @@ impl Primitive {
                 let w = r0 + k * (p.z - z0);
                 ((rho - w) / k.hypot(1.0)).max(z0 - p.z).max(p.z - z1)
             }
+            Self::Torus { major, minor } => torus::surface_distance(major, minor, p),
             Self::Mesh(ref m) => m.distance(p),
         };
         g.abs()
@@ -192,6 +200,10 @@ impl Primitive {
                 let r = r0.max(r1);
                 Aabb::new(DVec3::new(-r, -r, z0), DVec3::new(r, r, z1))
             }
+            Self::Torus { major, minor } => {
+                let w = major + minor;
+                Aabb::new(DVec3::new(-w, -w, -minor), DVec3::new(w, w, minor))
+            }
             Self::Mesh(ref m) => m.bounds(),
         }
     }
@@ -205,6 +217,8 @@ impl Primitive {
             Self::Cuboid { min, max } => (max - min).element_product(),
             Self::Cylinder { r, z0, z1 } => PI * r * r * (z1 - z0),
             Self::Cone { r0, r1, z0, z1 } => PI * (z1 - z0) / 3.0 * (r0 * r0 + r0 * r1 + r1 * r1),
+            // Pappus: the tube's section π r² swept around 2π R.
+            Self::Torus { major, minor } => 2.0 * PI * PI * major * minor * minor,
             Self::Mesh(ref m) => m.volume(),
         }
     }
