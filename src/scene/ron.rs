@@ -23,6 +23,10 @@
 //! written `(x, y, z)` or `[x, y, z]`; `scale` and `Box.size` also take one
 //! number for all three axes. Unknown fields are errors.
 //!
+//! `Torus(major: 2, minor: 0.5)` is a ring torus about +z, centred at the
+//! origin: a tube of radius `minor` around the circle of radius `major`
+//! (both required, `minor < major`).
+//!
 //! `Mesh(file: "part.stl")` is a closed triangle mesh read from an STL, OFF
 //! or OBJ file (relative to the scene's folder); `allow_non_manifold: true`
 //! accepts edges shared by more than two faces (see [`crate::mesh`]).
@@ -253,6 +257,10 @@ node_struct!(#[serde(rename = "Cone")] ConeDef {
     #[serde(default)] center: bool,
 });
 node_struct!(
+    #[serde(rename = "Torus")]
+    TorusDef { major: Len, minor: Len }
+);
+node_struct!(
     #[serde(rename = "Mesh")]
     MeshDef {
         file: String,
@@ -355,6 +363,7 @@ checked_leaf!(Cone, ConeDef, |c: &ConeDef| Primitive::cone(
     c.center
 ));
 
+checked_leaf!(Torus, TorusDef, |t: &TorusDef| Primitive::torus(t.major.0, t.minor.0));
 checked_leaf!(Mesh, MeshDef, |m: &MeshDef| load_mesh(&m.file, m.allow_non_manifold));
 
 /// Reads a mesh file named in the scene, relative to the scene's folder;
@@ -395,6 +404,7 @@ enum RawNode {
     Box(Cuboid),
     Cylinder(Cylinder),
     Cone(Cone),
+    Torus(Torus),
     Mesh(Mesh),
     Union(Bool),
     Intersection(Bool),
@@ -452,6 +462,7 @@ pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
         FileDef::Box(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Box(x)))),
         FileDef::Cylinder(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Cylinder(x)))),
         FileDef::Cone(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Cone(x)))),
+        FileDef::Torus(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Torus(x)))),
         FileDef::Mesh(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Mesh(x)))),
         FileDef::Union(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Union(x)))),
         FileDef::Intersection(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Intersection(x)))),
@@ -483,6 +494,7 @@ fn convert(file: &str, raw: RawNode) -> Model {
             | RawNode::Box(Cuboid(l))
             | RawNode::Cylinder(Cylinder(l))
             | RawNode::Cone(Cone(l))
+            | RawNode::Torus(Torus(l))
             | RawNode::Mesh(Mesh(l)) => (
                 NodeKind::Primitive(l.prim.clone()),
                 l.parent_from_local,
@@ -953,6 +965,7 @@ enum FileDef {
     Box(Cuboid),
     Cylinder(Cylinder),
     Cone(Cone),
+    Torus(Torus),
     Mesh(Mesh),
     Union(Bool),
     Intersection(Bool),

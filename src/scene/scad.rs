@@ -10,6 +10,10 @@
 //!   triangulated in their planes) and `import("part.stl")` of an STL, OFF
 //!   or OBJ file, relative to the `.scad` file; either must be closed and
 //!   manifold (see [`crate::mesh`]);
+//! * the torus idiom `rotate_extrude() translate([R, 0]) circle(r);` (or
+//!   `translate([R, 0, 0])`, `circle(r = ..)`, `circle(d = ..)`, braces
+//!   around a body, `angle = 360`), read as an exact torus about z; any
+//!   other `rotate_extrude` is an error;
 //! * booleans `union`, `difference`, `intersection`, and `group`, `render`
 //!   and `color`, which are unions (`color` also records its colour);
 //! * transforms `translate`, `rotate`, `scale`, `mirror` and `multmatrix`;
@@ -62,13 +66,13 @@ use crate::transform;
 pub const MAX_EXPR_DEPTH: usize = 256;
 
 /// The tail of every "unsupported construct" message.
-const SUBSET: &str = "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
+const SUBSET: &str = "only the CSG subset (sphere, cube, cylinder, polyhedron, import, the torus idiom `rotate_extrude() translate([R, 0]) circle(r)`, booleans, transforms, color) is supported";
 
 /// OpenSCAD keywords and built-in modules outside the subset.
 #[rustfmt::skip]
 const UNSUPPORTED: &[&str] = &[
     "module", "function", "for", "intersection_for", "if", "else", "let", "each", "assert", "echo",
-    "include", "use", "hull", "minkowski", "linear_extrude", "rotate_extrude", "surface", "text", "square", "circle", "polygon", "offset", "projection", "resize",
+    "include", "use", "hull", "minkowski", "linear_extrude", "surface", "text", "square", "circle", "polygon", "offset", "projection", "resize",
     "children", "parent_module", "fill", "roof",
 ];
 
@@ -474,6 +478,16 @@ impl<'a> Bound<'a> {
     /// ...) are accepted and ignored.
     fn new(file: &'a str, spec: &ModuleSpec, args: Vec<Arg>) -> Result<Self, Error> {
         let &(module, _, params, npos) = spec;
+        Self::with(file, (module, params, npos), args)
+    }
+
+    /// As [`Bound::new`], for a module given by name, parameters and how
+    /// many of them may be positional.
+    fn with(
+        file: &'a str,
+        (module, params, npos): (&'static str, &'static [&'static str], usize),
+        args: Vec<Arg>,
+    ) -> Result<Self, Error> {
         let mut vals = vec![None; params.len()];
         let mut positional = 0;
         for arg in args {
@@ -965,6 +979,9 @@ impl<'a> Parser<'a> {
         if UNSUPPORTED.contains(&name.as_str()) {
             return Err(self.err(pos, format!("unsupported OpenSCAD construct `{name}`: {SUBSET}")));
         }
+        if name == "rotate_extrude" && !self.peek()?.is("=") {
+            return self.torus(pos, skip, solo, parent);
+        }
         if self.eat("=")? {
             if !name.starts_with('$') {
                 return Err(self.err(pos, format!("variables are not supported (assignment to `{name}`)")));
@@ -1013,6 +1030,76 @@ impl<'a> Parser<'a> {
                 return Err(self.err(next.pos, msg));
             }
         }
+        Ok(())
+    }
+
+    /// `rotate_extrude() translate([R, 0]) circle(r);` (also with
+    /// `translate([R, 0, 0])`, `circle(r = ..)` or `circle(d = ..)`, braces
+    /// around either body, `angle = 360`, `convexity` and special variables
+    /// such as `$fn`, which are ignored): OpenSCAD's idiom for a torus, read
+    /// as an exact torus of major radius `|R|`. Any other body is refused.
+    fn torus(&mut self, pos: SourcePos, skip: bool, solo: bool, parent: Frame) -> Result<(), Error> {
+        const EXTRUDE: (&str, &[&str], usize) = ("rotate_extrude", &["angle", "convexity"], 0);
+        const TRANSLATE: (&str, &[&str], usize) = ("translate", &["v"], 1);
+        const CIRCLE: (&str, &[&str], usize) = ("circle", &["r", "d"], 1);
+        if let Some(ModelNode { kind: NodeKind::Primitive(_), .. }) = self.model.nodes.get(parent.node) {
+            return Err(
+                self.err(pos, format!("`{}` cannot have children, found `rotate_extrude`", parent.name))
+            );
+        }
+        let idiom = "only the torus idiom `rotate_extrude() translate([R, 0]) circle(r);` is read";
+        let unsupported = |p: &Self, t: &Token| {
+            let msg = format!("unsupported OpenSCAD construct `rotate_extrude` of {}: {idiom}", t.tok);
+            p.err(t.pos, msg)
+        };
+        self.expect("(", "after `rotate_extrude`")?;
+        let args = self.args("rotate_extrude")?;
+        let b = Bound::with(self.file, EXTRUDE, args)?;
+        if let Some(angle) = b.num("angle")?
+            && angle != 360.0
+        {
+            let at = b.get("angle").map_or(pos, |a| a.1);
+            return Err(
+                self.err(at, format!("`rotate_extrude` of a partial turn (angle = {angle}): {idiom}"))
+            );
+        }
+        let mut braces = 0;
+        let mut module = |p: &mut Self, name: &str| -> Result<Token, Error> {
+            let mut t = p.next()?;
+            while t.is("{") {
+                braces += 1;
+                t = p.next()?;
+            }
+            match &t.tok {
+                Tok::Ident(n) if n == name && p.peek()?.is("(") => {
+                    p.next()?;
+                    Ok(t)
+                }
+                _ => Err(unsupported(p, &t)),
+            }
+        };
+        let shift = module(self, "translate")?;
+        let args = self.args("translate")?;
+        let v = Bound::with(self.file, TRANSLATE, args)?.vec3("v", 2, 0.0, false)?.unwrap_or(DVec3::ZERO);
+        if v.y != 0.0 || v.z != 0.0 {
+            let msg = format!(
+                "`rotate_extrude` of a circle moved by [{}, {}, {}]: {idiom} (the circle moved along x only)",
+                v.x, v.y, v.z
+            );
+            return Err(self.err(shift.pos, msg));
+        }
+        module(self, "circle")?;
+        let args = self.args("circle")?;
+        let r = Bound::with(self.file, CIRCLE, args)?.radius("r", "d")?.unwrap_or(1.0);
+        self.expect(";", "after `circle(...)`")?;
+        for _ in 0..braces {
+            while self.eat(";")? {}
+            self.expect("}", "to close the body of `rotate_extrude`")?;
+        }
+        let prim = Primitive::torus(v.x.abs(), r).map_err(|e| self.err(pos, e.0))?;
+        let node = self.model.push(ModelNode::new(NodeKind::Primitive(prim), pos));
+        let hidden = skip || parent.hidden;
+        self.finish(Frame { skip, hidden, solo, ..Frame::new(node, Mode::Single, pos, "rotate_extrude") });
         Ok(())
     }
 

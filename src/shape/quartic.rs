@@ -3,8 +3,8 @@
 //!
 //! Between two consecutive real roots of `p'` the polynomial is monotonic,
 //! so it has a root there exactly when it changes sign; the derivative's
-//! roots come the same way from its own derivative, down to a linear
-//! polynomial, whose root is one division. Each bracketed
+//! roots come the same way from its own derivative, down to the quadratic,
+//! which [`super::quadratic`] solves without cancellation. Each bracketed
 //! root is then refined by [`refine`], a safeguarded Newton iteration that
 //! falls back to bisection, so it converges for any bracket: no closed form
 //! (Ferrari's resolvent cubic loses half the digits near double roots) and
@@ -14,6 +14,8 @@
 //! than the expanded polynomial (the torus does, on its distance function).
 
 use smallvec::SmallVec;
+
+use super::quadratic;
 
 /// A real root and the direction the polynomial crosses zero there.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,32 +39,31 @@ const MAX_STEPS: usize = 100;
 #[inline]
 pub fn eval(c: &[f64], x: f64) -> (f64, f64) {
     let (mut p, mut dp) = (0.0f64, 0.0f64);
+    // Plain products: `mul_add` is a library call on targets without FMA.
     for &a in c.iter().rev() {
-        dp = dp.mul_add(x, p);
-        p = p.mul_add(x, a);
+        dp = dp * x + p;
+        p = p * x + a;
     }
     (p, dp)
 }
 
 /// A root of `f` (which returns the value and the derivative) between `a`
-/// and `b`, where `f` changes sign (zero counts as positive). Newton steps
-/// are taken while they stay inside the shrinking bracket and at least
-/// halve the step before last (as in Numerical Recipes' `rtsafe`);
-/// otherwise the bracket is bisected. It stops when a step cannot move
-/// the estimate or the bracket holds no float between its ends, and
-/// returns the point where `|f|` was smallest.
+/// and `b`, where `f` changes sign (zero counts as positive); `fa` and
+/// `fb` are `f(a)` and `f(b)`. It starts from the secant's root and takes
+/// Newton steps are taken while they stay inside the shrinking
+/// bracket and at least halve the step before last (as in Numerical
+/// Recipes' `rtsafe`); otherwise the bracket is bisected. It stops when a
+/// Newton step is at most `tol` (f's own rounding then decides the rest),
+/// or the bracket holds no float between its ends.
 #[must_use]
-pub fn refine(f: impl Fn(f64) -> (f64, f64), a: f64, b: f64) -> f64 {
+pub fn refine(f: impl Fn(f64) -> (f64, f64), (a, fa): (f64, f64), (b, fb): (f64, f64), tol: f64) -> f64 {
     let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
-    let (mut neg, mut pos) = if f(lo).0 < 0.0 { (lo, hi) } else { (hi, lo) };
-    let mut x = 0.5 * (lo + hi);
+    let (mut neg, mut pos) = if fa < 0.0 { (a, b) } else { (b, a) };
+    let secant = a + (b - a) * (fa / (fa - fb));
+    let mut x = if secant > lo && secant < hi { secant } else { 0.5 * (lo + hi) };
     let (mut step, mut last) = (hi - lo, hi - lo);
-    let mut best = (f64::INFINITY, x);
     for _ in 0..MAX_STEPS {
         let (fx, dfx) = f(x);
-        if fx.abs() < best.0 {
-            best = (fx.abs(), x);
-        }
         if fx == 0.0 {
             break;
         }
@@ -73,19 +74,28 @@ pub fn refine(f: impl Fn(f64) -> (f64, f64), a: f64, b: f64) -> f64 {
         }
         let (l, h) = if neg < pos { (neg, pos) } else { (pos, neg) };
         let newton = x - fx / dfx;
-        let next =
-            if newton > l && newton < h && (newton - x).abs() <= 0.5 * last { newton } else { 0.5 * (l + h) };
+        let inside = newton > l && newton < h;
+        if inside && (newton - x).abs() <= tol {
+            return newton;
+        }
+        let next = if inside && (newton - x).abs() <= 0.5 * last { newton } else { 0.5 * (l + h) };
         if !(next > l && next < h) {
             break;
         }
         (last, step) = (step, (next - x).abs());
         x = next;
     }
-    best.1
+    x
 }
 
+/// Newton steps this small, in ulps of the larger end of the interval,
+/// end [`real_roots`]' refinement: below it the polynomial's own rounding
+/// decides.
+const STOP_ULPS: f64 = 2.0;
+
 /// The real roots of `p = c[0] + c[1] x + … + c[n] xⁿ` (`n <= 4`, `c[n] != 0`)
-/// in `[lo, hi]` where `p` changes sign, ascending, each refined on `p`.
+/// in `[lo, hi]` where `p` changes sign, ascending (above degree 2, each
+/// refined on `p`).
 /// A root where `p` only touches zero (even multiplicity) is not one.
 #[must_use]
 pub fn real_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
@@ -101,6 +111,19 @@ pub fn real_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
         }
         return out;
     }
+    if n == 2 {
+        // Closed form, without cancellation (half-coefficient form).
+        if let Some((x0, x1)) = quadratic::roots(c[2], 0.5 * c[1], c[0])
+            && x0 < x1
+        {
+            for (x, rising) in [(x0, c[2] < 0.0), (x1, c[2] > 0.0)] {
+                if lo <= x && x <= hi {
+                    out.push(Root { x, rising });
+                }
+            }
+        }
+        return out;
+    }
     let mut nodes: SmallVec<[f64; 5]> = SmallVec::new();
     nodes.push(lo);
     let mut d = [0.0; 4];
@@ -110,12 +133,13 @@ pub fn real_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
     nodes.extend(real_roots(&d[..n], lo, hi).iter().map(|r| r.x).filter(|&x| lo < x && x < hi));
     nodes.push(hi);
     let p = |x: f64| eval(c, x);
+    let tol = STOP_ULPS * f64::EPSILON * lo.abs().max(hi.abs());
     let mut prev = (lo, p(lo).0);
     for &b in &nodes[1..] {
         let pb = p(b).0;
         let (a, pa) = prev;
         if (pa < 0.0) != (pb < 0.0) {
-            out.push(Root { x: refine(p, a, b), rising: pa < 0.0 });
+            out.push(Root { x: refine(p, (a, pa), (b, pb), tol), rising: pa < 0.0 });
         }
         prev = (b, pb);
     }

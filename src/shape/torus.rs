@@ -7,6 +7,11 @@ use super::quartic;
 use super::{LocalSpan, Precision};
 use crate::span::Part;
 
+/// Newton steps on the distance this small (units of the major radius)
+/// end a crossing's refinement: the distance itself is computed to a few
+/// ulps of 1, so smaller steps would only follow its rounding.
+const STOP: f64 = 2.0 * f64::EPSILON;
+
 /// The signed distance from `p` to the torus surface of tube radius `r`
 /// about the unit circle (units of the major radius), and its derivative
 /// along the unit direction `u`. Exact to a few ulps near the surface, so
@@ -14,9 +19,10 @@ use crate::span::Part;
 /// sums terms of size 1 to a value near 0, would not.
 #[inline]
 fn distance(p: DVec3, u: DVec3, r: f64) -> (f64, f64) {
-    let rho = p.x.hypot(p.y);
+    // |p| <= 3 here: no overflow or underflow to guard against.
+    let rho = (p.x * p.x + p.y * p.y).sqrt();
     let e = rho - 1.0;
-    let dist = e.hypot(p.z);
+    let dist = (e * e + p.z * p.z).sqrt();
     let drho = if rho > 0.0 { (p.x * u.x + p.y * u.y) / rho } else { 0.0 };
     let slope = if dist > 0.0 { (e * drho + p.z * u.z) / dist } else { 0.0 };
     (dist - r, slope)
@@ -57,7 +63,7 @@ pub fn spans(major: f64, minor: f64, o: DVec3, d: DVec3, prec: Precision) -> [Op
     // The ray's closest approach to the centre, squared.
     let b = o.dot(u);
     let oo = o.length_squared();
-    let m2 = b.mul_add(-b, oo).max(0.0);
+    let m2 = (oo - b * b).max(0.0);
     if m2 >= (1.0 + r) * (1.0 + r) {
         return none;
     }
@@ -66,8 +72,8 @@ pub fn spans(major: f64, minor: f64, o: DVec3, d: DVec3, prec: Precision) -> [Op
     let (lo, hi) = (-b - half, -b + half);
     // |p|² + 1 − r² = s² + 2 b s + k; p_x² + p_y² = a2 s² + 2 a1 s + a0.
     let k = oo + (1.0 - r) * (1.0 + r);
-    let a2 = u.x.mul_add(u.x, u.y * u.y);
-    let a1 = o.x.mul_add(u.x, o.y * u.y);
+    let a2 = u.x * u.x + u.y * u.y;
+    let a1 = o.x * u.x + o.y * u.y;
     let c3 = 4.0 * b;
     let c2 = 4.0 * b * b + 2.0 * k - 4.0 * a2;
     let c1 = 4.0 * b * k - 8.0 * a1;
@@ -89,7 +95,7 @@ pub fn spans(major: f64, minor: f64, o: DVec3, d: DVec3, prec: Precision) -> [Op
     }
     let crossing = |(sa, ha): (f64, f64), (sb, hb): (f64, f64)| {
         if (ha < 0.0) != (hb < 0.0) {
-            quartic::refine(dist, sa, sb)
+            quartic::refine(dist, (sa, ha), (sb, hb), STOP)
         } else if ha.abs() <= hb.abs() {
             sa
         } else {
