@@ -333,3 +333,261 @@ fn a_shell_one_millionth_thick() {
         assert!((total - want).abs() <= bound, "at {y}: {total} vs {want} ± {bound:e}");
     }
 }
+
+// ===========================================================================
+// Torus
+//
+// The ring torus (√(x² + y²) − R)² + z² <= r²: rays through the hole, in the
+// equator plane, tangent to the top circle and to both equators, near-tangent
+// at r(1 ± 1e-12), at scales 1e-6 to 1e6, rotated and moved up to 1e7, and
+// A − A, A ∩ A. Expected values are closed forms of the line and the torus;
+// helpers for this section are prefixed `torus_`.
+// ===========================================================================
+
+/// The torus R = 2s, r = s/2 rotated by `rot` (degrees about x, y, z, as
+/// RON's `rotate`), and the rotation itself, to place rays with.
+fn torus_at(s: f64, rot: (f64, f64, f64)) -> (Solid, DAffine3) {
+    let text = format!(
+        "Torus(major: {}, minor: {}, rotate: ({}, {}, {}))",
+        n(2.0 * s),
+        n(0.5 * s),
+        n(rot.0),
+        n(rot.1),
+        n(rot.2)
+    );
+    let world = raycsg::transform::rotate_xyz(DVec3::new(rot.0, rot.1, rot.2)).expect("a rotation");
+    (solid(&text), world)
+}
+
+/// The spans of the local ray `o + t d` placed by `world`.
+fn torus_ends(s: &Solid, world: &DAffine3, o: DVec3, d: DVec3) -> Vec<(f64, f64)> {
+    ends(s, world.transform_point3(o), world.transform_vector3(d))
+}
+
+/// Asserts that `got` has the span ends `want`, each within `bound`.
+#[track_caller]
+fn torus_assert_ends(what: &str, got: &[(f64, f64)], want: &[(f64, f64)], bound: f64) {
+    assert_eq!(got.len(), want.len(), "{what}: {got:?}, expected {want:?}");
+    for (g, w) in got.iter().zip(want) {
+        assert!(
+            (g.0 - w.0).abs() <= bound && (g.1 - w.1).abs() <= bound,
+            "{what}: {got:?}, expected {want:?} ± {bound:e}"
+        );
+    }
+}
+
+const TORUS_SCALES: [f64; 3] = [1e-6, 1.0, 1e6];
+const TORUS_ROTATIONS: [(f64, f64, f64); 2] = [(0.0, 0.0, 0.0), (30.0, 40.0, 50.0)];
+
+/// Along the axis and parallel to it inside the hole, a ray meets nothing;
+/// through the centre in the equator plane it crosses the tube twice, at
+/// ±(R + r) and ±(R − r).
+#[test]
+fn torus_rays_through_the_hole_and_the_equator_plane() {
+    for s in TORUS_SCALES {
+        for rot in TORUS_ROTATIONS {
+            let (t, w) = torus_at(s, rot);
+            let (big, small) = (2.5 * s, 1.5 * s);
+            let far = 10.0 * s;
+            let what = format!("scale {s} rotation {rot:?}");
+            for (x, y) in [(0.0, 0.0), (0.7 * s, 0.0), (0.5 * s, -0.9 * s), (1.0 * s, 1.0 * s)] {
+                let got = torus_ends(&t, &w, DVec3::new(x, y, -far), DVec3::Z);
+                assert!(got.is_empty(), "{what}: through the hole at ({x}, {y}): {got:?}");
+            }
+            // Ends exact up to a few ulps of the ray's length to them.
+            let bound = 16.0 * f64::EPSILON * far;
+            for d in [DVec3::X, DVec3::new(1.0, 1.0, 0.0).normalize(), DVec3::new(-0.6, 0.8, 0.0)] {
+                let got = torus_ends(&t, &w, -d * far, d);
+                let want = [(far - big, far - small), (far + small, far + big)];
+                torus_assert_ends(&format!("{what} along {d}"), &got, &want, bound);
+            }
+        }
+    }
+}
+
+/// Exactly tangent rays add nothing: along x over the top circle (it
+/// touches the tube's top at x = ±R), along y over it (a contact of fourth
+/// order), past the outer equator in its plane and along z, and along z
+/// past the inner equator. In the equator plane, a ray tangent to the inner
+/// equator grazes the hole from inside the solid: one span, not split.
+/// The touching points are `on`.
+#[test]
+fn torus_tangent_rays() {
+    for s in TORUS_SCALES {
+        for rot in TORUS_ROTATIONS {
+            let (t, w) = torus_at(s, rot);
+            let (big, rr, r) = (2.0 * s, 2.0 * s, 0.5 * s);
+            let far = 10.0 * s;
+            let what = format!("scale {s} rotation {rot:?}");
+            let tangent = [
+                ("top circle along x", DVec3::new(-far, 0.0, r), DVec3::X),
+                ("top circle along y", DVec3::new(rr, -far, r), DVec3::Y),
+                ("bottom circle along y", DVec3::new(-rr, -far, -r), DVec3::Y),
+                ("outer equator along x", DVec3::new(-far, rr + r, 0.0), DVec3::X),
+                ("outer equator along z", DVec3::new(rr + r, 0.0, -far), DVec3::Z),
+                ("inner equator along z", DVec3::new(0.0, rr - r, -far), DVec3::Z),
+            ];
+            for (case, o, d) in tangent {
+                let got = torus_ends(&t, &w, o, d);
+                assert!(got.is_empty(), "{what}: {case}: {got:?}");
+            }
+            for p in [DVec3::new(rr, 0.0, r), DVec3::new(0.0, rr + r, 0.0), DVec3::new(rr - r, 0.0, 0.0)] {
+                assert_eq!(t.classify(w.transform_point3(p)), Class::On, "{what}: at {p}");
+            }
+            // Grazing the hole: ρ >= R − r all along, so the chord of the
+            // outer equator's circle, half-length √((R + r)² − (R − r)²).
+            let got = torus_ends(&t, &w, DVec3::new(-far, rr - r, 0.0), DVec3::X);
+            let h = half_chord(big + r, rr - r);
+            let bound = 16.0 * f64::EPSILON * far * (1.0 + chord_sensitivity(big + r, rr - r));
+            torus_assert_ends(&format!("{what}: inner equator along x"), &got, &[(far - h, far + h)], bound);
+        }
+    }
+}
+
+/// Rays r(1 ± 1e-12) off each tangent: inside, the closed-form chords
+/// (bounded by the ray's rounding times the chord's sensitivity, as for the
+/// sphere), outside nothing, or for the hole the span splits.
+#[test]
+fn torus_near_tangent_rays() {
+    for s in TORUS_SCALES {
+        for rot in TORUS_ROTATIONS {
+            let (t, w) = torus_at(s, rot);
+            let (rr, r) = (2.0 * s, 0.5 * s);
+            let far = 10.0 * s;
+            let noise = 16.0 * f64::EPSILON * far;
+            let slack = 16.0 * f64::EPSILON * far;
+            let what = format!("scale {s} rotation {rot:?}");
+            let (lo, hi) = (1.0 - 1e-12, 1.0 + 1e-12);
+
+            // Over the top circle along x, in the plane y = 0: the tube's
+            // circles at x = ±R cut chords of half-length √(r² − z²).
+            let z = r * lo;
+            let h = half_chord(r, z);
+            let bound = noise * chord_sensitivity(r, z) + slack;
+            let got = torus_ends(&t, &w, DVec3::new(-far, 0.0, z), DVec3::X);
+            let want = [(far - rr - h, far - rr + h), (far + rr - h, far + rr + h)];
+            torus_assert_ends(&format!("{what}: top along x, inside"), &got, &want, bound);
+            assert!(torus_ends(&t, &w, DVec3::new(-far, 0.0, r * hi), DVec3::X).is_empty(), "{what}: top x");
+
+            // Over the top circle along y, at x = R: inside while
+            // √(R² + y²) − R <= w = √(r² − z²), so |y| <= √(w (2R + w)).
+            let wz = half_chord(r, z);
+            let y = (wz * (2.0 * rr + wz)).sqrt();
+            let sens = (rr + wz) / y * (1.0 + z / wz);
+            let got = torus_ends(&t, &w, DVec3::new(rr, -far, z), DVec3::Y);
+            torus_assert_ends(
+                &format!("{what}: top along y"),
+                &got,
+                &[(far - y, far + y)],
+                noise * sens + slack,
+            );
+            assert!(torus_ends(&t, &w, DVec3::new(rr, -far, r * hi), DVec3::Y).is_empty(), "{what}: top y");
+
+            // Past the outer equator, in its plane: the chord of radius R + r.
+            let yo = (rr + r) * lo;
+            let h = half_chord(rr + r, yo);
+            let bound = noise * chord_sensitivity(rr + r, yo) + slack;
+            let got = torus_ends(&t, &w, DVec3::new(-far, yo, 0.0), DVec3::X);
+            torus_assert_ends(&format!("{what}: outer equator"), &got, &[(far - h, far + h)], bound);
+            let out = torus_ends(&t, &w, DVec3::new(-far, (rr + r) * hi, 0.0), DVec3::X);
+            assert!(out.is_empty(), "{what}: outer equator outside: {out:?}");
+
+            // Past the inner equator, in its plane: just inside the hole the
+            // span splits around a gap of half-length √((R − r)² − y²); just
+            // outside it, one span.
+            let (yi, yj) = ((rr - r) * lo, (rr - r) * hi);
+            let (big, gap) = (half_chord(rr + r, yi), half_chord(rr - r, yi));
+            let bound = noise * chord_sensitivity(rr - r, yi) + slack;
+            let got = torus_ends(&t, &w, DVec3::new(-far, yi, 0.0), DVec3::X);
+            let want = [(far - big, far - gap), (far + gap, far + big)];
+            torus_assert_ends(&format!("{what}: into the hole"), &got, &want, bound);
+            let big = half_chord(rr + r, yj);
+            let got = torus_ends(&t, &w, DVec3::new(-far, yj, 0.0), DVec3::X);
+            let bound = noise * chord_sensitivity(rr + r, yj) + slack;
+            torus_assert_ends(&format!("{what}: past the hole"), &got, &[(far - big, far + big)], bound);
+        }
+    }
+}
+
+/// A − A is empty and A ∩ A is A for a torus, and for a torus cut by a box
+/// and joined to a cylinder through its hole, at every scale and rotation.
+#[test]
+fn torus_minus_itself_is_empty_and_meets_itself_whole() {
+    let prims = [
+        "Torus(major: 1, minor: 0.3)",
+        "Difference(children: [Torus(major: 1, minor: 0.4, rotate: (90, 0, 0)), Box(size: 1)])",
+        "Union(children: [Torus(major: 1, minor: 0.25), Cylinder(r: 0.75, h: 1, center: true)])",
+    ];
+    for p in prims {
+        for scale in SCALES {
+            for rot in ROTATIONS {
+                let a = solid(&placed(p, scale, rot));
+                let minus = solid(&placed(&format!("Difference(children: [{p}, {p}])"), scale, rot));
+                let meet = solid(&placed(&format!("Intersection(children: [{p}, {p}])"), scale, rot));
+                let tol = a.tolerance().linear;
+                let mut met = 0;
+                for ray in probe_rays(&a) {
+                    let inf = f64::INFINITY;
+                    let left = minus.spans(&ray, -inf, inf);
+                    assert!(left.is_empty(), "{p} − itself at {scale} {rot:?}: {left:?}");
+                    let (x, y) = (a.spans(&ray, -inf, inf), meet.spans(&ray, -inf, inf));
+                    assert_eq!(x.len(), y.len(), "{p} ∩ itself at {scale} {rot:?}");
+                    for (u, v) in x.as_slice().iter().zip(y.as_slice()) {
+                        assert!((u.enter.t - v.enter.t).abs() <= tol && (u.exit.t - v.exit.t).abs() <= tol);
+                    }
+                    met += usize::from(!x.is_empty());
+                }
+                assert!(met >= 50, "{p} at {scale} {rot:?}: only {met} rays met it");
+            }
+        }
+    }
+}
+
+/// A torus CSG model moved up to 1e7 away, or scaled down to 1e-6, answers
+/// as the model does, within the placed model's tolerance.
+#[test]
+fn torus_far_away_and_tiny() {
+    let model = "Difference(children: [Union(children: [Torus(major: 1, minor: 0.35),
+        Torus(major: 1, minor: 0.35, rotate: (90, 0, 0), translate: (1, 0, 0))]),
+        Box(size: (4, 4, 1), center: true, translate: (0, 0, 0.6))])";
+    let base = solid(model);
+    let rays = probe_rays(&base);
+    for (shift, scale) in
+        [(1e3, 1.0), (1e5, 1.0), (1e7, 1.0), (0.0, 1e-3), (0.0, 1e-6), (1e3, 1e-3), (0.0, 1e6)]
+    {
+        let offset = DVec3::new(shift, -0.5 * shift, 0.25 * shift);
+        let text = format!(
+            "Union(children: [{model}], scale: {}, rotate: (10, 20, 30), translate: ({}, {}, {}))",
+            n(scale),
+            n(offset.x),
+            n(offset.y),
+            n(offset.z)
+        );
+        let s = solid(&text);
+        let world_from_model = DAffine3::from_translation(offset)
+            * raycsg::transform::rotate_xyz(DVec3::new(10.0, 20.0, 30.0)).expect("a rotation")
+            * DAffine3::from_scale(DVec3::splat(scale));
+        let tol = s.tolerance().linear;
+        let inf = f64::INFINITY;
+        let mut met = 0;
+        for ray in &rays {
+            let moved = Ray::new(
+                world_from_model.transform_point3(ray.origin),
+                world_from_model.transform_vector3(ray.dir),
+            );
+            let (a, b) = (base.spans(ray, -inf, inf), s.spans(&moved, -inf, inf));
+            assert_eq!(a.len(), b.len(), "shift {shift} scale {scale}: {a:?} vs {b:?}");
+            // Rays are unit: t scales with the model.
+            for (x, y) in a.as_slice().iter().zip(b.as_slice()) {
+                let bound = 4.0 * tol.max(s.tolerance().for_ray(moved.origin));
+                assert!(
+                    (x.enter.t * scale - y.enter.t).abs() <= bound
+                        && (x.exit.t * scale - y.exit.t).abs() <= bound,
+                    "shift {shift} scale {scale}: {x:?} vs {y:?} (bound {bound:e})"
+                );
+            }
+            met += usize::from(!a.is_empty());
+        }
+        assert!(met >= 50, "only {met} rays met the model");
+    }
+}
