@@ -93,6 +93,10 @@ const MAX_CLIMB_LEAVES: usize = 64;
 const CLIMB_START: f64 = 1.0 / 16.0;
 /// A climb stops when its step falls below this fraction of the diagonal.
 const CLIMB_END: f64 = 1e-9;
+/// A climb takes at most this many rounds of moves (each four rays): far
+/// more than the halvings from [`CLIMB_START`] to [`CLIMB_END`] and the
+/// moves between them need on a smooth tip, and a bound on a zigzag.
+const CLIMB_MAX_MOVES: usize = 1024;
 /// Discovery points closer than this fraction of the extent are merged.
 const HINT_SPACING: f64 = 1e-3;
 /// Besides the ends of each primitive's cross-section in a row, samples
@@ -387,14 +391,20 @@ impl Solid {
                 };
                 let (mut x, mut z, mut best) = (x, z, reach(x, z));
                 let mut step = CLIMB_START * ext.x.max(ext.z);
-                while step > CLIMB_END * ext.length() {
+                let resolution = CLIMB_END * ext.length();
+                let mut moves_left = CLIMB_MAX_MOVES;
+                while step > resolution && moves_left > 0 {
+                    moves_left -= 1;
                     let moves = [(x + step, z), (x - step, z), (x, z + step), (x, z - step)];
+                    // A gain below the climb's resolution is rounding, or a
+                    // zigzag along a curved ridge (a tilted torus's rim):
+                    // neither is worth a step.
                     match moves
                         .iter()
                         .map(|&(mx, mz)| (mx, mz, reach(mx, mz)))
                         .max_by(|a, b| a.2.total_cmp(&b.2))
                     {
-                        Some((mx, mz, r)) if r > best => (x, z, best) = (mx, mz, r),
+                        Some((mx, mz, r)) if r > best + resolution => (x, z, best) = (mx, mz, r),
                         _ => step *= 0.5,
                     }
                 }

@@ -784,3 +784,109 @@ fn points_near_an_apex_or_a_corner_are_on() {
     assert_eq!(cube.classify(off(0.5)), Class::On);
     assert_eq!(cube.classify(off(10.0)), Class::Out);
 }
+
+// ---------------------------------------------------------------------------
+// The torus
+// ---------------------------------------------------------------------------
+
+/// The volume of the part of a torus (R, r) with `a <= z <= b`: each slice
+/// is an annulus of area `4πR √(r² − z²)`, integrated in closed form.
+fn torus_slab_volume(big: f64, r: f64, a: f64, b: f64) -> f64 {
+    let f = |z: f64| 0.5 * (z * (r * r - z * z).max(0.0).sqrt() + r * r * (z / r).clamp(-1.0, 1.0).asin());
+    4.0 * PI * big * (f(b) - f(a))
+}
+
+/// A torus tilted off every axis and moved, so that no feature sits on a
+/// sample grid.
+fn tilted() -> DAffine3 {
+    translate(DVec3::new(0.3, -0.2, 0.45)).unwrap() * rotate_xyz(DVec3::new(20.0, 35.0, 10.0)).unwrap()
+}
+
+#[test]
+fn torus_volume_is_two_pi_squared_r_r_squared() {
+    let (big, r) = (1.3, 0.4);
+    let exact = 2.0 * PI * PI * big * r * r;
+    // The slab formula over the whole height is the same number.
+    assert!((torus_slab_volume(big, r, -r, r) - exact).abs() <= 1e-14 * exact);
+    for (how, at) in [("as written", offset()), ("tilted", tilted())] {
+        let s = solid_of(Primitive::torus(big, r).unwrap(), at);
+        let start = std::time::Instant::now();
+        assert_volume(&format!("torus {how}"), &s, exact);
+        println!("torus {how}: volume at 1e-4 and 1e-6 in {:.2} s", start.elapsed().as_secs_f64());
+    }
+    // A thin ring: the tube is 1/20 of the major radius.
+    let thin = solid_of(Primitive::torus(2.0, 0.1).unwrap(), tilted());
+    assert_volume("thin torus", &thin, 2.0 * PI * PI * 2.0 * 0.01);
+}
+
+/// A torus minus a box that removes everything above z = h: the slab of
+/// the torus below h, as written and tilted.
+#[test]
+fn torus_minus_a_box_has_the_closed_form_volume() {
+    let (big, r, h) = (1.3, 0.4, 0.15);
+    let exact = torus_slab_volume(big, r, -r, h);
+    let ring = leaf(Primitive::torus(big, r).unwrap(), DAffine3::IDENTITY);
+    let lid = leaf(
+        Primitive::cuboid(DVec3::new(4.0, 4.0, 1.0), false).unwrap(),
+        translate(DVec3::new(-2.0, -2.0, h)).unwrap(),
+    );
+    let cut = minus(&ring, &lid);
+    for (how, at) in [("as written", offset()), ("tilted", tilted())] {
+        let s = build(&placed(&cut, at));
+        let start = std::time::Instant::now();
+        assert_volume(&format!("torus minus box {how}"), &s, exact);
+        println!("torus minus box {how}: volume at 1e-4 and 1e-6 in {:.2} s", start.elapsed().as_secs_f64());
+    }
+}
+
+/// Points classified against the closed-form distance to the tube: on the
+/// centre circle and 0.99 r from it `in`, at 1.01 r and in the hole `out`,
+/// on the surface `on`; with the box cut, above the cut `out` and on the
+/// cut face `on`.
+#[test]
+fn torus_points_classify_by_their_distance_to_the_tube() {
+    let (big, r, h) = (1.3, 0.4, 0.15);
+    let ring = leaf(Primitive::torus(big, r).unwrap(), DAffine3::IDENTITY);
+    let lid = leaf(
+        Primitive::cuboid(DVec3::new(4.0, 4.0, 1.0), false).unwrap(),
+        translate(DVec3::new(-2.0, -2.0, h)).unwrap(),
+    );
+    let at = tilted();
+    let (whole, cut) = (build(&placed(&ring, at)), build(&placed(&minus(&ring, &lid), at)));
+    // The point at angle `a` around the axis, `d` from the centre circle in
+    // the direction at angle `b` in the tube's section.
+    let point = |a: f64, b: f64, d: f64| {
+        let rho = big + d * b.cos();
+        DVec3::new(rho * a.cos(), rho * a.sin(), d * b.sin())
+    };
+    let mut checked = 0;
+    for i in 0..12 {
+        let a = f64::from(i) * PI / 6.0 + 0.05;
+        assert_eq!(
+            whole.classify(at.transform_point3(DVec3::new(0.3 * a.cos(), 0.3 * a.sin(), 0.0))),
+            Class::Out
+        );
+        for j in 0..8 {
+            let b = f64::from(j) * PI / 4.0 + 0.1;
+            for (d, want) in [(0.0, Class::In), (0.99 * r, Class::In), (r, Class::On), (1.01 * r, Class::Out)]
+            {
+                let p = point(a, b, d);
+                assert_eq!(whole.classify(at.transform_point3(p)), want, "torus at {p}");
+                let want_cut = match (want, p.z) {
+                    (Class::In, z) if z > h + 1e-6 => Class::Out,
+                    (Class::On, z) if z > h => Class::Out,
+                    (w, _) => w,
+                };
+                if (p.z - h).abs() > 1e-6 {
+                    assert_eq!(cut.classify(at.transform_point3(p)), want_cut, "cut torus at {p}");
+                }
+                checked += 1;
+            }
+        }
+        // On the cut face, inside the tube's section there.
+        let w = (r * r - h * h).sqrt();
+        let face = DVec3::new((big + 0.5 * w) * a.cos(), (big + 0.5 * w) * a.sin(), h);
+        assert_eq!(cut.classify(at.transform_point3(face)), Class::On, "on the cut at {face}");
+    }
+    assert_eq!(checked, 12 * 8 * 4);
+}

@@ -733,7 +733,7 @@ fn syntax_errors() {
 
 #[test]
 fn unsupported_constructs() {
-    let subset = "only the CSG subset (sphere, cube, cylinder, polyhedron, import, booleans, transforms, color) is supported";
+    let subset = "only the CSG subset (sphere, cube, cylinder, polyhedron, import, the torus idiom `rotate_extrude() translate([R, 0]) circle(r)`, booleans, transforms, color) is supported";
     fails_at(
         "union() {\n  hull() sphere();\n}",
         2,
@@ -971,4 +971,71 @@ proptest! {
             prop_assert!(parents.iter().skip(1).all(|&p| p == 1), "{:?}", parents);
         }
     }
+}
+
+// --------------------------------------------------------------------- torus
+
+/// OpenSCAD's idiom for a torus, in its written forms, reads as an exact
+/// torus; the transforms around it apply as to any primitive.
+#[test]
+fn rotate_extrude_of_a_moved_circle_is_a_torus() {
+    let torus = |major, minor| Primitive::Torus { major, minor };
+    assert_eq!(prim("rotate_extrude() translate([2, 0]) circle(0.5);"), torus(2.0, 0.5));
+    assert_eq!(prim("rotate_extrude() translate([2, 0, 0]) circle(r = 0.5);"), torus(2.0, 0.5));
+    assert_eq!(prim("rotate_extrude($fn = 64) translate([3, 0]) circle(d = 2, $fn = 32);"), torus(3.0, 1.0));
+    assert_eq!(prim("rotate_extrude(convexity = 10) translate([3, 0]) circle();"), torus(3.0, 1.0));
+    assert_eq!(
+        prim("rotate_extrude(angle = 360) { translate([1.5, 0]) { circle(1 / 2); } }"),
+        torus(1.5, 0.5)
+    );
+    // A circle on the negative side sweeps the same torus.
+    assert_eq!(prim("rotate_extrude() translate([-2, 0]) circle(0.5);"), torus(2.0, 0.5));
+    let at = xf("translate([1, 2, 3]) rotate([90, 0, 0]) rotate_extrude() translate([2, 0]) circle(0.5);");
+    close(at.transform_point3(DVec3::ZERO), DVec3::new(1.0, 2.0, 3.0));
+    close(at.transform_vector3(DVec3::Z), DVec3::new(0.0, -1.0, 0.0));
+    // With modifiers and among other statements.
+    let m = parse(
+        "cube(); %rotate_extrude() translate([2, 0]) circle(0.5);\nrotate_extrude() translate([4, 0]) circle(1);",
+    );
+    assert_eq!(
+        leaves(&m).iter().map(|l| l.0.clone()).collect::<Vec<_>>(),
+        [cuboid([0.0; 3], [1.0; 3]), torus(4.0, 1.0)]
+    );
+}
+
+/// Any other `rotate_extrude` is an error naming where it went wrong.
+#[test]
+fn other_rotate_extrudes_are_errors() {
+    let idiom = "only the torus idiom `rotate_extrude() translate([R, 0]) circle(r);` is read";
+    fails_at(
+        "rotate_extrude() square(1);",
+        1,
+        18,
+        "unsupported OpenSCAD construct `rotate_extrude` of `square`",
+    );
+    fails_at("rotate_extrude() circle(1);", 1, 18, idiom);
+    fails_at("rotate_extrude()\n  translate([2, 0]) square(1);", 2, 21, idiom);
+    fails_at("rotate_extrude() translate([2, 0]) { circle(1); cube(); }", 1, 50, "expected `}`");
+    fails_at("rotate_extrude() translate([2, 1]) circle(0.5);", 1, 18, "moved along x only");
+    fails_at("rotate_extrude() translate([2, 0, 1]) circle(0.5);", 1, 18, "moved along x only");
+    fails_at("rotate_extrude(angle = 90) translate([2, 0]) circle(0.5);", 1, 24, "partial turn (angle = 90)");
+    fails_at("rotate_extrude() #translate([2, 0]) circle(0.5);", 1, 18, idiom);
+    fails_at("rotate_extrude() translate([2, 0]) circle(0.5)", 1, 47, "expected `;` after `circle(...)`");
+    fails_at("rotate_extrude() translate([2, 0]) circle(q = 1);", 1, 43, "unknown argument `q` to `circle`");
+    fails_at("rotate_extrude(scale = 2) translate([2, 0]) circle(1);", 1, 16, "unknown argument `scale`");
+    fails_at("  rotate_extrude() translate([1, 0]) circle(1);", 1, 3, "horn and spindle tori");
+    fails_at("rotate_extrude() translate([1, 0]) circle(2);", 1, 1, "horn and spindle tori");
+    fails_at(
+        "rotate_extrude() translate([2, 0]) circle(-1);",
+        1,
+        1,
+        "torus minor radius must be greater than 0",
+    );
+    fails_at(
+        "sphere() rotate_extrude() translate([2, 0]) circle(1);",
+        1,
+        10,
+        "`sphere` cannot have children",
+    );
+    fails_at("rotate_extrude;", 1, 1, idiom);
 }

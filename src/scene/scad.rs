@@ -1052,7 +1052,9 @@ impl<'a> Parser<'a> {
             let msg = format!("unsupported OpenSCAD construct `rotate_extrude` of {}: {idiom}", t.tok);
             p.err(t.pos, msg)
         };
-        self.expect("(", "after `rotate_extrude`")?;
+        if !self.eat("(")? {
+            return Err(self.err(pos, format!("unsupported OpenSCAD construct `rotate_extrude`: {idiom}")));
+        }
         let args = self.args("rotate_extrude")?;
         let b = Bound::with(self.file, EXTRUDE, args)?;
         if let Some(angle) = b.num("angle")?

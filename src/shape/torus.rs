@@ -238,6 +238,36 @@ mod tests {
         assert!(worst <= 8.0, "worst {worst} ulps");
     }
 
+    /// Random lines through the torus's box, sampled densely: every point
+    /// clearly inside (by the distance function) lies in a span, every point
+    /// clearly outside in none.
+    #[test]
+    fn spans_cover_exactly_the_inside() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut unit = || {
+            state ^= state >> 12;
+            state ^= state << 25;
+            state ^= state >> 27;
+            (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..5_000 {
+            let r = [0.1, 0.3, 0.6, 0.9][k % 4];
+            let u = DVec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
+            let target = DVec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5) * DVec3::new(3.0, 3.0, 2.0 * r);
+            let o = target - u * target.dot(u);
+            let got: Vec<(f64, f64)> = ends(1.0, r, o, u);
+            for i in 0..=4000 {
+                let s = -3.0 + 6.0 * f64::from(i) / 4000.0;
+                let h = distance(o + u * s, u, r).0;
+                if h.abs() < 1e-9 {
+                    continue;
+                }
+                let inside = got.iter().any(|&(a, b)| a <= s && s <= b);
+                assert_eq!(inside, h < 0.0, "r {r} o {o} u {u} s {s} h {h}: {got:?}");
+            }
+        }
+    }
+
     #[test]
     fn normal_and_support() {
         let n = normal(2.0, DVec3::new(2.5, 0.0, 0.0));
