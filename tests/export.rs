@@ -176,14 +176,33 @@ fn rgb(path: &Path) -> image::RgbImage {
 
 #[test]
 fn pov_ray_renders_the_export_like_raycsg() {
+    assert_pov_ray_agrees(&bench1_ron(), "bench1");
+}
+
+/// The torus gallery scene: POV-Ray's `torus`, turned from its y axis to
+/// z, covers the same pixels and shades them alike.
+#[test]
+fn pov_ray_renders_the_exported_tori_like_raycsg() {
+    assert_pov_ray_agrees(&torus_ron(), "torus");
+}
+
+fn torus_ron() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("csg-scenes/torus.ron")
+}
+
+/// Renders `scene` at 64×48 with POV-Ray (from the export) and with raycsg,
+/// and compares the images: coverage pixel by pixel, and the mean colour
+/// difference. Skipped when POV-Ray is not installed.
+fn assert_pov_ray_agrees(scene: &Path, name: &str) {
     let has_povray = Command::new("which").arg("povray").output().is_ok_and(|o| o.status.success());
     if !has_povray {
         println!("skipped: povray not installed (apt-get install povray)");
         return;
     }
     let (w, h) = (64, 48);
-    let (pov, pov_png, ours_png) = (tmp("bench1.pov"), tmp("bench1-pov.png"), tmp("bench1-raycsg.png"));
-    std::fs::write(&pov, to_pov(&load_scene(&bench1_ron()).unwrap()).unwrap()).unwrap();
+    let (pov, pov_png, ours_png) =
+        (tmp(&format!("{name}.pov")), tmp(&format!("{name}-pov.png")), tmp(&format!("{name}-raycsg.png")));
+    std::fs::write(&pov, to_pov(&load_scene(scene).unwrap()).unwrap()).unwrap();
     let run = Command::new("povray")
         .arg(format!("+I{}", pov.display()))
         .arg(format!("+O{}", pov_png.display()))
@@ -193,7 +212,7 @@ fn pov_ray_renders_the_export_like_raycsg() {
     assert!(run.status.success(), "povray failed:\n{}", String::from_utf8_lossy(&run.stderr));
     let ours = Command::new(env!("CARGO_BIN_EXE_raycsg"))
         .arg("render")
-        .arg(bench1_ron())
+        .arg(scene)
         .arg("-o")
         .arg(&ours_png)
         .args(["--width", &w.to_string(), "--height", &h.to_string()])
@@ -202,7 +221,8 @@ fn pov_ray_renders_the_export_like_raycsg() {
     assert!(ours.status.success(), "{}", String::from_utf8_lossy(&ours.stderr));
     let (a, b) = (rgb(&pov_png), rgb(&ours_png));
     assert_eq!(a.dimensions(), b.dimensions());
-    // Background (black) or object, pixel by pixel; and the mean difference.
+    // Background (black) or object, pixel by pixel; and the mean difference
+    // (which alone speaks for a scene with a coloured sky, like the tori's).
     let is_background = |p: &image::Rgb<u8>| p.0.iter().all(|&c| c <= 2);
     let pixels = (w * h) as f64;
     let agree = a.pixels().zip(b.pixels()).filter(|(p, q)| is_background(p) == is_background(q)).count();
@@ -216,14 +236,14 @@ fn pov_ray_renders_the_export_like_raycsg() {
     let agreement = agree as f64 / pixels;
     let mad = diff as f64 / (3.0 * pixels);
     println!(
-        "POV-Ray vs raycsg at {w}x{h}: coverage agrees on {:.2}% of pixels, mean |sRGB difference| {mad:.3}/255, largest {}/255",
+        "{name}: POV-Ray vs raycsg at {w}x{h}: coverage agrees on {:.2}% of pixels, mean |sRGB difference| {mad:.3}/255, largest {}/255",
         100.0 * agreement,
         max.unwrap_or(0)
     );
-    assert!(agreement >= 0.97, "coverage agrees on only {:.2}% of pixels", 100.0 * agreement);
-    // POV-Ray 3.7.0 and raycsg agree to the last bit here (measured: 0/255);
-    // the margin leaves room for other POV-Ray builds' rounding.
-    assert!(mad < 4.0, "mean sRGB difference {mad:.2}/255");
+    assert!(agreement >= 0.97, "{name}: coverage agrees on only {:.2}% of pixels", 100.0 * agreement);
+    // On bench1 POV-Ray 3.7.0 and raycsg agree to the last bit (measured:
+    // 0/255); the margin leaves room for other POV-Ray builds' rounding.
+    assert!(mad < 4.0, "{name}: mean sRGB difference {mad:.2}/255");
     for p in [pov, pov_png, ours_png] {
         let _ = std::fs::remove_file(p);
     }
@@ -249,5 +269,56 @@ fn the_export_commands_run() {
         assert_eq!(missing.status.code(), Some(1), "{cmd}");
         let err = String::from_utf8_lossy(&missing.stderr);
         assert!(err.contains("no-such-model.scad"), "{cmd}: {err}");
+    }
+}
+
+/// A model of tori under every kind of placement exports as the
+/// `rotate_extrude` idiom and reads back as the same tori and the same solid.
+#[test]
+fn tori_round_trip_through_openscad() {
+    let text = "Difference(children: [
+        Union(children: [
+            Torus(major: 2, minor: 0.5),
+            Torus(major: 1.25, minor: 0.3, rotate: (90, 0, 0), translate: (2, 0, 0)),
+            Torus(major: 1, minor: 0.1, scale: (1, 2, 0.5), rotate: (10, 20, 30), translate: (0, 0, 1)),
+        ]),
+        Box(size: (1, 1, 3), center: true, translate: (2, 0, 0)),
+    ])";
+    let model = parse_model("tori.ron", text, Format::Ron).unwrap();
+    let scad = to_scad(&model);
+    for want in [
+        "rotate_extrude($fn = 128) translate([2.0, 0]) circle(r = 0.5, $fn = 128);",
+        "rotate_extrude($fn = 128) translate([1.25, 0]) circle(r = 0.3, $fn = 128);",
+        "rotate_extrude($fn = 128) translate([1.0, 0]) circle(r = 0.1, $fn = 128);",
+    ] {
+        assert!(scad.contains(want), "missing `{want}` in\n{scad}");
+    }
+    let back = parse_model("back.scad", &scad, Format::Scad).unwrap_or_else(|e| panic!("{e}\n{scad}"));
+    let tori = |m: &Model| -> Vec<Primitive> {
+        m.nodes
+            .iter()
+            .filter_map(|n| match &n.kind {
+                NodeKind::Primitive(p @ Primitive::Torus { .. }) => Some(p.clone()),
+                _ => None,
+            })
+            .collect()
+    };
+    assert_eq!(tori(&model), tori(&back));
+    let (a, b) = (Solid::build(&model).unwrap(), Solid::build(&back).unwrap());
+    assert_same_spans("tori", &a, &b, 400);
+}
+
+/// POV-Ray's torus lies in its x–z plane: each is written with the
+/// quarter turn about x that stands its axis on z, then its placement.
+#[test]
+fn tori_export_to_pov_ray_turned_onto_z() {
+    let pov = to_pov(&load_scene(&torus_ron()).unwrap()).unwrap();
+    // The cut ring, the wheel's rim, four links and the doughnut.
+    assert_eq!(pov.matches("torus {").count(), 7, "{pov}");
+    // The second link, turned 90° about x (y to z, z to −y) and moved 0.85
+    // along x, after the quarter turn.
+    let link = "torus { 0.6, 0.15 rotate <90, 0, 0>\n    matrix <1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0, 0.85, 0.0, 0.0>";
+    for want in ["torus { 1.1, 0.4 rotate <90, 0, 0>", link] {
+        assert!(pov.contains(want), "missing `{want}` in\n{pov}");
     }
 }

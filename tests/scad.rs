@@ -581,6 +581,7 @@ fn params(p: &Primitive) -> (&'static str, Vec<f64>) {
         Primitive::Cuboid { min, max } => [min.to_array(), max.to_array()].concat(),
         Primitive::Cylinder { r, z0, z1 } => vec![r, z0, z1],
         Primitive::Cone { r0, r1, z0, z1 } => vec![r0, r1, z0, z1],
+        Primitive::Torus { major, minor } => vec![major, minor],
         Primitive::Mesh(ref m) => m.vertices().iter().flat_map(|v| v.to_array()).collect(),
     };
     (p.kind_name(), v)
@@ -1015,7 +1016,7 @@ fn other_rotate_extrudes_are_errors() {
     );
     fails_at("rotate_extrude() circle(1);", 1, 18, idiom);
     fails_at("rotate_extrude()\n  translate([2, 0]) square(1);", 2, 21, idiom);
-    fails_at("rotate_extrude() translate([2, 0]) { circle(1); cube(); }", 1, 50, "expected `}`");
+    fails_at("rotate_extrude() translate([2, 0]) { circle(1); cube(); }", 1, 49, "expected `}`");
     fails_at("rotate_extrude() translate([2, 1]) circle(0.5);", 1, 18, "moved along x only");
     fails_at("rotate_extrude() translate([2, 0, 1]) circle(0.5);", 1, 18, "moved along x only");
     fails_at("rotate_extrude(angle = 90) translate([2, 0]) circle(0.5);", 1, 24, "partial turn (angle = 90)");

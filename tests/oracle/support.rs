@@ -41,7 +41,9 @@ fn primitive_json(p: &Primitive) -> Value {
         }
         Primitive::Cylinder { r, z0, z1 } => json!({"prim": "cylinder", "r": r, "z0": z0, "z1": z1}),
         Primitive::Cone { r0, r1, z0, z1 } => json!({"prim": "cone", "r0": r0, "r1": r1, "z0": z0, "z1": z1}),
-        Primitive::Mesh(_) => unreachable!("the oracle trees are built from analytic primitives"),
+        Primitive::Mesh(_) | Primitive::Torus { .. } => {
+            unreachable!("the oracle trees are built from spheres, boxes, cylinders and cones")
+        }
     }
 }
 
@@ -183,6 +185,9 @@ pub fn tessellation_error(l: &Leaf, segments: f64) -> f64 {
     let radius = match l.prim {
         Primitive::Sphere { r } | Primitive::Cylinder { r, .. } => r,
         Primitive::Cone { r0, r1, .. } => r0.max(r1),
+        // OpenSCAD sweeps an n-gon around an n-gon: both sagittas, the
+        // larger at the outer radius.
+        Primitive::Torus { major, minor } => major + minor,
         // Both sides read the same polyhedron.
         Primitive::Cuboid { .. } | Primitive::Mesh(_) => return 0.0,
     };
