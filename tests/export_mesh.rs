@@ -154,6 +154,7 @@ fn shapes() -> Vec<(&'static str, &'static str, f64)> {
             "difference() { cube(2, center = true); cylinder(h = 3, r = 0.5, center = true); }",
             8.0 - PI * 0.25 * 2.0,
         ),
+        ("torus", "rotate_extrude() translate([2, 0]) circle(r = 0.5);", 2.0 * PI * PI * 2.0 * 0.25),
     ]
 }
 
@@ -184,6 +185,8 @@ fn volumes_converge_to_the_closed_forms() {
         ("cylinder", 1.7e-4),
         ("cone", 8e-5),
         ("box minus cylinder", 5e-5),
+        // Measured 4.6e-4: the tube is 1/10 of the extent, a few cells across.
+        ("torus", 1e-3),
     ];
     for (name, text, exact) in shapes() {
         let rows = convergence(text, exact);
