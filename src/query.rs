@@ -328,10 +328,12 @@ impl Solid {
                 .fold(0x5EED, |h, s| mix(mix(h, hit_key(leaves, &s.enter)), hit_key(leaves, &s.exit)));
             Sample { value: spans.total_len(), err: 0.0, sig }
         };
-        // Every primitive is convex: the segment between its lowest and
-        // highest points in y lies inside it, so its point at height y is
-        // inside the primitive's cross-section there, and a ray through it
-        // meets the primitive. Those points are sampled in every row.
+        // A convex primitive holds the segment between its lowest and
+        // highest points in y, so its point at height y is inside the
+        // primitive's cross-section there, and a ray through it meets the
+        // primitive. Those points are sampled in every row. (A torus's
+        // segment crosses its hole: its rows sample the points of its
+        // centre circle instead, below.)
         let spines: Vec<(DVec3, DVec3)> =
             leaves.iter().map(|l| (l.support(DVec3::NEG_Y), l.support(DVec3::Y))).collect();
         // A mesh is not convex, so its spine proves nothing: its triangles
