@@ -10,8 +10,9 @@
 //!   unknown"); a model that loads is a well-formed tree, and a solid built
 //!   from it gives regular spans (sorted, disjoint, no NaN) for a few rays.
 //! * [`classify`]: the bytes draw a small CSG tree from a bounded domain of
-//!   good numbers (sizes and offsets on a quarter grid, angles from a short
-//!   list, non-singular scales), written both as OpenSCAD and as RON text,
+//!   good numbers (spheres, boxes, cylinders, cones and tori, sizes and
+//!   offsets on a quarter grid, angles from a short list, non-singular
+//!   scales), written both as OpenSCAD and as RON text,
 //!   plus a few rays. Both texts must load; the two solids must agree; and
 //!   along every ray the spans must be regular, agree with the reversed ray
 //!   and with windowed evaluation, have entry normals facing the ray, and
@@ -559,6 +560,7 @@ enum GenKind {
     Box { size: [f64; 3], center: bool },
     Cylinder { h: f64, r: f64, center: bool },
     Cone { h: f64, r1: f64, r2: f64, center: bool },
+    Torus { major: f64, minor: f64 },
     Bool { op: GenOp, children: Vec<GenNode> },
 }
 
@@ -586,11 +588,16 @@ fn gen_node(b: &mut Bytes, depth: usize, leaves: &mut usize) -> GenNode {
         1 => GenKind::Box { size: b.vec3(|b| b.quarter(1, 8)), center: b.flag() },
         2 => GenKind::Cylinder { h: b.quarter(1, 8), r: b.quarter(1, 8), center: b.flag() },
         3 => {
-            let (h, r1, mut r2) = (b.quarter(1, 8), b.quarter(0, 8), b.quarter(0, 8));
+            let (h, r1, r2) = (b.quarter(1, 8), b.quarter(0, 8), b.quarter(0, 8));
             if r1 == 0.0 && r2 == 0.0 {
-                r2 = 0.5;
+                // No cone has two zero radii: these bytes draw a torus
+                // instead (so the corpus kept for the other kinds keeps
+                // its meaning), its tube 1/8 to 1 across, `h` inside it.
+                let minor = b.quarter(1, 8) / 2.0;
+                GenKind::Torus { major: minor + h, minor }
+            } else {
+                GenKind::Cone { h, r1, r2, center: b.flag() }
             }
-            GenKind::Cone { h, r1, r2, center: b.flag() }
         }
         _ => {
             let op = [GenOp::Union, GenOp::Intersection, GenOp::Difference][usize::from(tag - 4)];
@@ -665,6 +672,9 @@ impl GenNode {
             GenKind::Cone { h, r1, r2, center } => {
                 writeln!(out, "cylinder(h = {h}, r1 = {r1}, r2 = {r2}, center = {center});")
             }
+            GenKind::Torus { major, minor } => {
+                writeln!(out, "rotate_extrude() translate([{major}, 0]) circle(r = {minor});")
+            }
             GenKind::Bool { op, children } => {
                 let name = match op {
                     GenOp::Union => "union",
@@ -705,6 +715,10 @@ impl GenNode {
                 fields.push(format!("h: {h}, r1: {r1}, r2: {r2}, center: {center}"));
                 "Cone"
             }
+            GenKind::Torus { major, minor } => {
+                fields.push(format!("major: {major}, minor: {minor}"));
+                "Torus"
+            }
             GenKind::Bool { op, .. } => match op {
                 GenOp::Union => "Union",
                 GenOp::Intersection => "Intersection",
@@ -731,5 +745,21 @@ impl GenNode {
             out.push_str("], ");
         }
         let _ = write!(out, "{})", fields.join(", "));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A cone's bytes with both radii zero draw a torus, in both texts
+    /// (the corpus seed `torus-through-the-hole`).
+    #[test]
+    fn zero_radius_cone_bytes_draw_a_torus() {
+        let data = [3, 4, 0, 0, 2, 0];
+        let tree = gen_node(&mut Bytes { data: &data, at: 0 }, 0, &mut 0);
+        assert_eq!(tree.scad(), "rotate_extrude() translate([1.625, 0]) circle(r = 0.375);\n");
+        assert_eq!(tree.ron(), "Torus(major: 1.625, minor: 0.375)");
+        classify(&[3, 4, 0, 0, 2, 0, 0, 0, 16, 16, 16, 4, 3, 3, 0, 2]);
     }
 }
