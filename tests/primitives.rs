@@ -5,7 +5,8 @@
 //!
 //! What the suite asserts:
 //! * spans are regular (sorted, disjoint, longer than the tolerance), and
-//!   there is at most one, since every primitive is convex;
+//!   there is at most one, since every primitive but the torus is convex
+//!   (a torus: two at most);
 //! * span ends lie on the surface;
 //! * entry normals face the ray, exit normals point along it;
 //! * span midpoints classify `In`, points just outside the span ends `Out`;
@@ -168,8 +169,8 @@ fn spans_are_regular(name: &str, shape: Shape, placing: Placing) {
         let eps = s.solid.tolerance().for_ray(ray.origin);
         prop_assert!(list.is_regular(eps), "not regular at {eps:e}: {:?} for {ray:?}", common::ends(&list));
         prop_assert!(
-            list.len() <= 1,
-            "a convex primitive gave {} spans: {:?}",
+            list.len() <= shape.max_spans(),
+            "{shape:?} gave {} spans: {:?}",
             list.len(),
             common::ends(&list)
         );
@@ -352,4 +353,6 @@ conformance! {
     cone_apex_up: Shape::Cone { h: 1.1, r1: 0.6, r2: 0.0, center: false };
     cone_apex_down: Shape::Cone { h: 0.9, r1: 0.0, r2: 0.7, center: true };
     frustum: Shape::Cone { h: 1.5, r1: 0.3, r2: 0.8, center: true };
+    torus: Shape::Torus { major: 0.6, minor: 0.25 };
+    thin_torus: Shape::Torus { major: 0.7, minor: 0.15 };
 }

@@ -145,6 +145,14 @@ pub enum Shape {
         /// Centred on z = 0, or from z = 0 up.
         center: bool,
     },
+    /// `Torus(major, minor)`: a tube of radius `minor` about the circle of
+    /// radius `major` in the plane z = 0. Not convex.
+    Torus {
+        /// Radius of the tube's centre circle.
+        major: f64,
+        /// Radius of the tube.
+        minor: f64,
+    },
 }
 
 impl Shape {
@@ -159,6 +167,7 @@ impl Shape {
             Self::Box { size, center } => Primitive::cuboid(size, center),
             Self::Cylinder { h, r, center } => Primitive::cylinder(h, r, center),
             Self::Cone { h, r1, r2, center } => Primitive::cone(h, r1, r2, center),
+            Self::Torus { major, minor } => Primitive::torus(major, minor),
         }
         .expect("shape parameters are in range")
     }
@@ -183,7 +192,14 @@ impl Shape {
                 let z0 = if center { -h / 2.0 } else { 0.0 };
                 revolved_distance(r1, r2, z0, z0 + h, p)
             }
+            Self::Torus { major, minor } => (p.x.hypot(p.y) - major).hypot(p.z) - minor,
         }
+    }
+
+    /// How many spans a line may have inside it: 1 for the convex shapes.
+    #[must_use]
+    pub fn max_spans(&self) -> usize {
+        if matches!(self, Self::Torus { .. }) { 2 } else { 1 }
     }
 
     fn write_ron(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -194,6 +210,7 @@ impl Shape {
             Self::Cone { h, r1, r2, center } => {
                 write!(f, "Cone(h: {h:?}, r1: {r1:?}, r2: {r2:?}, center: {center}")
             }
+            Self::Torus { major, minor } => write!(f, "Torus(major: {major:?}, minor: {minor:?}"),
         }
     }
 }
