@@ -989,6 +989,13 @@ fn rotate_extrude_of_a_moved_circle_is_a_torus() {
         prim("rotate_extrude(angle = 360) { translate([1.5, 0]) { circle(1 / 2); } }"),
         torus(1.5, 0.5)
     );
+    // OpenSCAD's own `.csg` export of the idiom.
+    let csg = "rotate_extrude(angle = 360, convexity = 2, $fn = 0, $fa = 12, $fs = 2) {
+	multmatrix([[1, 0, 0, 2], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]) {
+		circle($fn = 0, $fa = 12, $fs = 2, r = 0.5);
+	}
+}";
+    assert_eq!(prim(csg), torus(2.0, 0.5));
     // A circle on the negative side sweeps the same torus.
     assert_eq!(prim("rotate_extrude() translate([-2, 0]) circle(0.5);"), torus(2.0, 0.5));
     let at = xf("translate([1, 2, 3]) rotate([90, 0, 0]) rotate_extrude() translate([2, 0]) circle(0.5);");
@@ -1021,6 +1028,12 @@ fn other_rotate_extrudes_are_errors() {
     fails_at("rotate_extrude() translate([2, 0, 1]) circle(0.5);", 1, 18, "moved along x only");
     fails_at("rotate_extrude(angle = 90) translate([2, 0]) circle(0.5);", 1, 24, "partial turn (angle = 90)");
     fails_at("rotate_extrude() #translate([2, 0]) circle(0.5);", 1, 18, idiom);
+    fails_at(
+        "rotate_extrude() multmatrix([[1, 0, 0, 2], [0, 2, 0, 0], [0, 0, 1, 0]]) circle(0.5);",
+        1,
+        18,
+        "not a move along x",
+    );
     fails_at("rotate_extrude() translate([2, 0]) circle(0.5)", 1, 47, "expected `;` after `circle(...)`");
     fails_at("rotate_extrude() translate([2, 0]) circle(q = 1);", 1, 43, "unknown argument `q` to `circle`");
     fails_at("rotate_extrude(scale = 2) translate([2, 0]) circle(1);", 1, 16, "unknown argument `scale`");

@@ -11,8 +11,9 @@
 //!   or OBJ file, relative to the `.scad` file; either must be closed and
 //!   manifold (see [`crate::mesh`]);
 //! * the torus idiom `rotate_extrude() translate([R, 0]) circle(r);` (or
-//!   `translate([R, 0, 0])`, `circle(r = ..)`, `circle(d = ..)`, braces
-//!   around a body, `angle = 360`), read as an exact torus about z; any
+//!   `translate([R, 0, 0])`, OpenSCAD's `.csg` form with `multmatrix`,
+//!   `circle(r = ..)`, `circle(d = ..)`, braces around a body,
+//!   `angle = 360`), read as an exact torus about z; any
 //!   other `rotate_extrude` is an error;
 //! * booleans `union`, `difference`, `intersection`, and `group`, `render`
 //!   and `color`, which are unions (`color` also records its colour);
@@ -1034,7 +1035,8 @@ impl<'a> Parser<'a> {
     }
 
     /// `rotate_extrude() translate([R, 0]) circle(r);` (also with
-    /// `translate([R, 0, 0])`, `circle(r = ..)` or `circle(d = ..)`, braces
+    /// `translate([R, 0, 0])` or a `multmatrix` moving along x only, as
+    /// OpenSCAD's `.csg` export writes it, `circle(r = ..)` or `circle(d = ..)`, braces
     /// around either body, `angle = 360`, `convexity` and special variables
     /// such as `$fn`, which are ignored): OpenSCAD's idiom for a torus, read
     /// as an exact torus of major radius `|R|`. Any other body is refused.
@@ -1042,6 +1044,7 @@ impl<'a> Parser<'a> {
         const EXTRUDE: (&str, &[&str], usize) = ("rotate_extrude", &["angle", "convexity"], 0);
         const TRANSLATE: (&str, &[&str], usize) = ("translate", &["v"], 1);
         const CIRCLE: (&str, &[&str], usize) = ("circle", &["r", "d"], 1);
+        const MULTMATRIX: (&str, &[&str], usize) = ("multmatrix", &["m"], 1);
         if let Some(ModelNode { kind: NodeKind::Primitive(_), .. }) = self.model.nodes.get(parent.node) {
             return Err(
                 self.err(pos, format!("`{}` cannot have children, found `rotate_extrude`", parent.name))
@@ -1066,23 +1069,41 @@ impl<'a> Parser<'a> {
             );
         }
         let mut braces = 0;
-        let mut module = |p: &mut Self, name: &str| -> Result<Token, Error> {
+        let mut module = |p: &mut Self, names: &[&str]| -> Result<Token, Error> {
             let mut t = p.next()?;
             while t.is("{") {
                 braces += 1;
                 t = p.next()?;
             }
             match &t.tok {
-                Tok::Ident(n) if n == name && p.peek()?.is("(") => {
+                Tok::Ident(n) if names.contains(&n.as_str()) && p.peek()?.is("(") => {
                     p.next()?;
                     Ok(t)
                 }
                 _ => Err(unsupported(p, &t)),
             }
         };
-        let shift = module(self, "translate")?;
-        let args = self.args("translate")?;
-        let v = Bound::with(self.file, TRANSLATE, args)?.vec3("v", 2, 0.0, false)?.unwrap_or(DVec3::ZERO);
+        // `translate([R, 0])` as written, or `multmatrix` of a translation
+        // along x as OpenSCAD's `.csg` export writes it.
+        let shift = module(self, &["translate", "multmatrix"])?;
+        let v = if shift.tok == Tok::Ident("multmatrix".into()) {
+            let args = self.args("multmatrix")?;
+            let m = Bound::with(self.file, MULTMATRIX, args)?.matrix("m")?;
+            let mut rest = m;
+            rest[0][3] = 0.0;
+            let identity =
+                [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+            if rest != identity {
+                let msg = format!(
+                    "`rotate_extrude` of a circle under a `multmatrix` that is not a move along x: {idiom}"
+                );
+                return Err(self.err(shift.pos, msg));
+            }
+            DVec3::new(m[0][3], 0.0, 0.0)
+        } else {
+            let args = self.args("translate")?;
+            Bound::with(self.file, TRANSLATE, args)?.vec3("v", 2, 0.0, false)?.unwrap_or(DVec3::ZERO)
+        };
         if v.y != 0.0 || v.z != 0.0 {
             let msg = format!(
                 "`rotate_extrude` of a circle moved by [{}, {}, {}]: {idiom} (the circle moved along x only)",
@@ -1090,7 +1111,7 @@ impl<'a> Parser<'a> {
             );
             return Err(self.err(shift.pos, msg));
         }
-        module(self, "circle")?;
+        module(self, &["circle"])?;
         let args = self.args("circle")?;
         let r = Bound::with(self.file, CIRCLE, args)?.radius("r", "d")?.unwrap_or(1.0);
         self.expect(";", "after `circle(...)`")?;
