@@ -93,6 +93,10 @@ const MAX_CLIMB_LEAVES: usize = 64;
 const CLIMB_START: f64 = 1.0 / 16.0;
 /// A climb stops when its step falls below this fraction of the diagonal.
 const CLIMB_END: f64 = 1e-9;
+/// A climb takes at most this many rounds of moves (each four rays): far
+/// more than the halvings from [`CLIMB_START`] to [`CLIMB_END`] and the
+/// moves between them need on a smooth tip, and a bound on a zigzag.
+const CLIMB_MAX_MOVES: usize = 1024;
 /// Discovery points closer than this fraction of the extent are merged.
 const HINT_SPACING: f64 = 1e-3;
 /// Besides the ends of each primitive's cross-section in a row, samples
@@ -148,6 +152,23 @@ fn section_end(leaf: &Leaf, y0: f64, s: f64) -> Option<DVec3> {
     let (a, c) = (at(lo), at(hi));
     let p = if c.y > a.y { a.lerp(c, (y0 - a.y) / (c.y - a.y)) } else { 0.5 * (a + c) };
     Some(DVec3::new(p.x, y0, p.z))
+}
+
+/// The points where the plane `y = y0` cuts the centre circle of a torus
+/// leaf of major radius `major` (the circle is inside the torus, under any
+/// affine map), if it does.
+fn torus_core_points(leaf: &Leaf, major: f64, y0: f64) -> impl Iterator<Item = DVec3> {
+    let m = &leaf.world_from_local;
+    let (c, e1, e2) = (m.translation, m.matrix3.x_axis * major, m.matrix3.y_axis * major);
+    // c.y + e1.y cos θ + e2.y sin θ = c.y + a cos(θ − φ) = y0.
+    let a = e1.y.hypot(e2.y);
+    let w = y0 - c.y;
+    let hit = a > 0.0 && w.abs() <= a;
+    let (phi, delta) = (e2.y.atan2(e1.y), (w / a).clamp(-1.0, 1.0).acos());
+    [phi + delta, phi - delta]
+        .into_iter()
+        .filter(move |_| hit)
+        .map(move |th| c + e1 * th.cos() + e2 * th.sin())
 }
 
 impl Solid {
@@ -307,10 +328,12 @@ impl Solid {
                 .fold(0x5EED, |h, s| mix(mix(h, hit_key(leaves, &s.enter)), hit_key(leaves, &s.exit)));
             Sample { value: spans.total_len(), err: 0.0, sig }
         };
-        // Every primitive is convex: the segment between its lowest and
-        // highest points in y lies inside it, so its point at height y is
-        // inside the primitive's cross-section there, and a ray through it
-        // meets the primitive. Those points are sampled in every row.
+        // A convex primitive holds the segment between its lowest and
+        // highest points in y, so its point at height y is inside the
+        // primitive's cross-section there, and a ray through it meets the
+        // primitive. Those points are sampled in every row. (A torus's
+        // segment crosses its hole: its rows sample the points of its
+        // centre circle instead, below.)
         let spines: Vec<(DVec3, DVec3)> =
             leaves.iter().map(|l| (l.support(DVec3::NEG_Y), l.support(DVec3::Y))).collect();
         // A mesh is not convex, so its spine proves nothing: its triangles
@@ -370,14 +393,20 @@ impl Solid {
                 };
                 let (mut x, mut z, mut best) = (x, z, reach(x, z));
                 let mut step = CLIMB_START * ext.x.max(ext.z);
-                while step > CLIMB_END * ext.length() {
+                let resolution = CLIMB_END * ext.length();
+                let mut moves_left = CLIMB_MAX_MOVES;
+                while step > resolution && moves_left > 0 {
+                    moves_left -= 1;
                     let moves = [(x + step, z), (x - step, z), (x, z + step), (x, z - step)];
+                    // A gain below the climb's resolution is rounding, or a
+                    // zigzag along a curved ridge (a tilted torus's rim):
+                    // neither is worth a step.
                     match moves
                         .iter()
                         .map(|&(mx, mz)| (mx, mz, reach(mx, mz)))
                         .max_by(|a, b| a.2.total_cmp(&b.2))
                     {
-                        Some((mx, mz, r)) if r > best => (x, z, best) = (mx, mz, r),
+                        Some((mx, mz, r)) if r > best + resolution => (x, z, best) = (mx, mz, r),
                         _ => step *= 0.5,
                     }
                 }
@@ -446,10 +475,24 @@ impl Solid {
                 // covers A) holds an end of A's section, and a hole an end
                 // of B's. Those ends are sampled, and rays across the row
                 // run through them.
+                // A torus's section ends in x lie on its convex hull, so its
+                // support finds them too; the points of its centre circle in
+                // the row are inside it.
                 let mut ends_z: Vec<f64> = Vec::new();
+                let in_row = |l: &&Leaf| l.bounds.min.y <= y && y <= l.bounds.max.y;
+                for l in leaves.iter().filter(in_row).take(MAX_CLIMB_LEAVES) {
+                    if let Primitive::Torus { major, .. } = l.prim {
+                        for p in torus_core_points(l, major, y) {
+                            x_hints.push(p.x);
+                            ends_z.push(p.z);
+                        }
+                    }
+                }
                 for l in leaves
                     .iter()
-                    .filter(|l| l.prim.is_convex() && l.bounds.min.y <= y && y <= l.bounds.max.y)
+                    .filter(|l| {
+                        (l.prim.is_convex() || matches!(l.prim, Primitive::Torus { .. })) && in_row(l)
+                    })
                     .take(MAX_CLIMB_LEAVES)
                 {
                     let (Some(lo), Some(hi)) = (section_end(l, y, -1.0), section_end(l, y, 1.0)) else {

@@ -281,7 +281,8 @@ impl<T: Real> Prim<T> {
             Primitive::Cone { r0, r1, z0, z1 } => {
                 Self::Cone { r0: T::of(r0), r1: T::of(r1), z0: T::of(z0), z1: T::of(z1) }
             }
-            Primitive::Mesh(_) => return None,
+            // The f32 tracer covers the quadrics and boxes only.
+            Primitive::Mesh(_) | Primitive::Torus { .. } => return None,
         })
     }
 
