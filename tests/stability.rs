@@ -373,6 +373,9 @@ const PLACEMENTS: [(f64, (f64, f64, f64), f64); 7] = [
 /// reaches, a pixel's colour is exactly the cosine between its normal and
 /// the light, and a convex solid cannot shadow itself.
 fn lambert_solid(prim: &str, scale: f64, rot: (f64, f64, f64), shift: f64, light: DVec3) -> Scene {
+    // A torus is not convex, so it is never skipped and needs no company
+    // (a ball at its centre would stand in its hole).
+    let companion = if prim.starts_with("Torus") { "" } else { ", Sphere(r: 0.1)" };
     let text = format!(
         "Scene(
             ambient: (0, 0, 0),
@@ -380,7 +383,7 @@ fn lambert_solid(prim: &str, scale: f64, rot: (f64, f64, f64), shift: f64, light
             materials: {{ \"white\": Material(color: (1, 1, 1), ambient: 0, diffuse: 1, phong: 0) }},
             objects: [Union(
                 material: \"white\",
-                children: [{prim}, Sphere(r: 0.1)],
+                children: [{prim}{companion}],
                 scale: {}, rotate: ({}, {}, {}), translate: ({}, {}, {}),
             )],
         )",
@@ -512,6 +515,55 @@ fn spawned_rays_leave_the_surface_on_the_side_they_start() {
         }
     }
     assert!(checked > 10_000, "only {checked} rays checked");
+}
+
+/// The same for the torus, which is not convex: a ray spawned outside and
+/// leaving along the normal meets the torus again only across the hole
+/// (at least 2(R − r) away), and one spawned inside and going in at any
+/// angle starts inside.
+#[test]
+fn spawned_rays_leave_a_torus_cleanly() {
+    let mut unit = uniform(13);
+    let (big, small) = (1.0, 0.3);
+    let mut checked = 0;
+    for (scale, rot, shift) in PLACEMENTS {
+        let prim = format!("Torus(major: {big}, minor: {small})");
+        let scene = lambert_solid(&prim, scale, rot, shift, DVec3::Z);
+        let solid = &scene.objects[0].solid;
+        let b = solid.bounds();
+        let (c, size) = (b.center(), b.diagonal());
+        let fused = solid.tolerance().linear;
+        for _ in 0..400 {
+            let target = c + (DVec3::new(unit(), unit(), unit()) - 0.5) * (b.max - b.min) * 0.8;
+            let d = DVec3::new(unit() - 0.5, unit() - 0.5, unit() - 0.5).normalize();
+            let ray = Ray::new(target - d * (size * 4.0), d);
+            let spans = solid.spans(&ray, 0.0, f64::INFINITY);
+            let Some(first) = spans.as_slice().first() else { continue };
+            let p = ray.at(first.enter.t);
+            let n = solid.normal(&ray, &first.enter);
+            let off = spawn_offset(&ray, p, n, fused);
+            let (out, inn) = (spawn(p, n, off), spawn(p, -n, off));
+            let away = solid.spans(&Ray::from_unit(out, n), 0.0, f64::INFINITY);
+            let across = 2.0 * (big - small) * scale * (1.0 - 1e-9);
+            assert!(
+                away.as_slice().iter().all(|s| s.exit.t <= 0.0 || s.enter.t >= across),
+                "scale {scale:e}, rotated {rot:?}, moved {shift:e}: a ray leaving {p} along the normal meets \
+                 the torus within {across:e}"
+            );
+            for grazing in [1.0_f64, 0.3, 1e-3] {
+                let t = n.any_orthonormal_vector();
+                let dir_in = (t * (1.0 - grazing * grazing).sqrt() - n * grazing).normalize();
+                let into = solid.spans(&Ray::from_unit(inn, dir_in), f64::NEG_INFINITY, f64::INFINITY);
+                assert!(
+                    into.as_slice().iter().any(|s| s.enter.t <= 0.0 && 0.0 < s.exit.t),
+                    "scale {scale:e}, rotated {rot:?}, moved {shift:e}: a ray entering at {p} at {grazing} \
+                     does not start inside"
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 2_000, "only {checked} rays checked");
 }
 
 /// No light leaks through thin walls: inside a hollow box whose walls are
