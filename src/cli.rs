@@ -153,8 +153,13 @@ pub enum Command {
         #[arg(long, default_value_t = crate::export::mesh::DEFAULT_RESOLUTION)]
         resolution: u32,
     },
-    /// Rays per second of ray classification on the reference workloads.
+    /// Rays per second of ray classification on the reference workloads;
+    /// `bench accuracy` measures what accuracy costs instead.
+    #[command(args_conflicts_with_subcommands = true)]
     Bench {
+        /// A different benchmark.
+        #[command(subcommand)]
+        what: Option<BenchCommand>,
         /// Image width for the primary rays.
         #[arg(long, default_value_t = 640, value_parser = clap::value_parser!(u32).range(1..=16384))]
         width: u32,
@@ -167,6 +172,22 @@ pub enum Command {
         /// The CAD-like reference model (default: the built-in copy of bench1.scad).
         #[arg(long)]
         model: Option<PathBuf>,
+    },
+}
+
+/// The benchmarks other than rays per second.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Measure accuracy against time (volume, images, tolerance) and write
+    /// the report as markdown with PNG plots.
+    Accuracy {
+        /// The markdown page to write (atomically); its plots go into
+        /// `accuracy/` beside it. Without it the page is printed.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Tiny workloads (seconds): checks the command, measures nothing worth quoting.
+        #[arg(long)]
+        quick: bool,
     },
 }
 
@@ -299,8 +320,29 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             let line = crate::export::mesh::export_stl(&load_solid(&model)?, resolution, &output)?;
             writeln!(out, "{line}").map_err(stdout_err)
         }
-        Some(Command::Bench { width, height, runs, model }) => {
+        Some(Command::Bench { what: None, width, height, runs, model }) => {
             run_bench(width, height, runs, model.as_deref(), out)
+        }
+        Some(Command::Bench { what: Some(BenchCommand::Accuracy { out: page, quick }), .. }) => {
+            let mut command = String::from("raycsg bench accuracy");
+            if let Some(p) = &page {
+                command += &format!(" --out {}", p.display());
+            }
+            if quick {
+                command += " --quick";
+            }
+            let text = bench::accuracy::run(quick, page.as_deref(), &command)?;
+            match &page {
+                Some(p) => {
+                    write_text(Some(p), &text, out)?;
+                    writeln!(out, "wrote {} and its plots in {}", p.display(), {
+                        let dir = p.parent().unwrap_or(Path::new("")).join(bench::accuracy::PLOT_DIR);
+                        dir.display().to_string()
+                    })
+                    .map_err(stdout_err)
+                }
+                None => write_text(None, &text, out),
+            }
         }
     }
 }

@@ -19,7 +19,7 @@ use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
 use crate::shape::Precision;
 use crate::span::{Hit, Part, Span, SpanList};
-use crate::tol::{MAX_COORD, MIN_SIZE, TANGENT_ULPS, Tolerance};
+use crate::tol::{MAX_COORD, MAX_REL_MODEL, MIN_SIZE, REL_MODEL, TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
 
 /// A primitive placed in the world.
@@ -224,13 +224,29 @@ impl Solid {
     /// If a composed transform is singular (for example two tiny scales that
     /// underflow together).
     pub fn build(model: &Model) -> Result<Self, Error> {
+        Self::build_with_tolerance(model, REL_MODEL)
+    }
+
+    /// Compiles `model` with the relative model tolerance `rel` in place of
+    /// [`REL_MODEL`] (see [`Tolerance::for_bounds_rel`]): how the answers on
+    /// coincident surfaces depend on the policy. [`Solid::build`] is this
+    /// with [`REL_MODEL`].
+    ///
+    /// # Errors
+    /// If `rel` is not in `(0, MAX_REL_MODEL]`, and as [`Solid::build`].
+    pub fn build_with_tolerance(model: &Model, rel: f64) -> Result<Self, Error> {
+        if !(rel > 0.0 && rel <= MAX_REL_MODEL) {
+            return Err(Error::Usage(format!(
+                "the relative model tolerance must be above 0 and at most {MAX_REL_MODEL:e}, found {rel:e}"
+            )));
+        }
         let mut leaves: Vec<Leaf> = Vec::new();
         let mut pending: Vec<Pending> = Vec::new();
         // result[i]: the pending node that model node i compiled to (None: empty).
         let mut result: Vec<Option<u32>> = vec![None; model.nodes.len()];
         let mut model_depth = 0;
         let Some(root) = model.root else {
-            return Ok(Self::assemble(model, leaves, pending, None, 0));
+            return Ok(Self::assemble(model, leaves, pending, None, 0, rel));
         };
 
         // Top-down: world transforms, labels, colours; leaves in file order.
@@ -339,7 +355,7 @@ impl Solid {
             let kids: Vec<Option<u32>> = m.children.iter().map(|&c| result[c]).collect();
             result[node] = combine_pending(&mut pending, op, &kids);
         }
-        let solid = Self::assemble(model, leaves, pending, result[root], model_depth);
+        let solid = Self::assemble(model, leaves, pending, result[root], model_depth, rel);
         solid.check_scale(model)?;
         Ok(solid)
     }
@@ -403,11 +419,12 @@ impl Solid {
         mut pending: Vec<Pending>,
         root: Option<u32>,
         model_depth: usize,
+        rel: f64,
     ) -> Self {
         let bounds = root.map_or(Aabb::EMPTY, |r| pending[r as usize].bounds);
         // The tolerance scales with the model as written, all its primitives:
         // an intersection may leave a far smaller (even flat) result.
-        let tol = Tolerance::for_bounds(&leaves.iter().fold(Aabb::EMPTY, |b, l| b.union(&l.bounds)));
+        let tol = Tolerance::for_bounds_rel(&leaves.iter().fold(Aabb::EMPTY, |b, l| b.union(&l.bounds)), rel);
         for leaf in &mut leaves {
             leaf.bounds = leaf.bounds.inflate(tol.linear);
         }

@@ -26,6 +26,13 @@ use crate::aabb::Aabb;
 /// below any feature a user models (a shell 1e-6 of the size thick survives).
 pub const REL_MODEL: f64 = 1e-9;
 
+/// The largest relative model tolerance a solid may be built with
+/// (`Solid::build_with_tolerance`). Reason: beyond a percent of the model's
+/// size, fusion and dropping swallow ordinary features, and bounding boxes
+/// grown by the tolerance stop being tight; the policy studies that use a
+/// chosen tolerance need nothing coarser.
+pub const MAX_REL_MODEL: f64 = 1e-2;
+
 /// Model tolerance floor in ulps of the largest coordinate.
 ///
 /// Reason: a model translated far from the origin cannot place its surfaces
@@ -69,12 +76,21 @@ impl Tolerance {
     /// tolerance of a unit model.
     #[must_use]
     pub fn for_bounds(bounds: &Aabb) -> Self {
+        Self::for_bounds_rel(bounds, REL_MODEL)
+    }
+
+    /// As [`Tolerance::for_bounds`], with `rel` in place of [`REL_MODEL`]
+    /// (the [`COORD_ULPS`] floor still applies). For studies of the policy
+    /// itself; `rel` is assumed checked by the caller (see
+    /// [`MAX_REL_MODEL`]).
+    #[must_use]
+    pub fn for_bounds_rel(bounds: &Aabb, rel: f64) -> Self {
         if bounds.is_empty() {
-            return Self { linear: REL_MODEL, max_coord: 1.0 };
+            return Self { linear: rel, max_coord: 1.0 };
         }
         let size = bounds.diagonal();
         let max_coord = bounds.min.abs().max(bounds.max.abs()).max_element();
-        let linear = (REL_MODEL * size).max(COORD_ULPS * f64::EPSILON * max_coord);
+        let linear = (rel * size).max(COORD_ULPS * f64::EPSILON * max_coord);
         Self { linear, max_coord }
     }
 

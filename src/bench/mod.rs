@@ -1,6 +1,11 @@
 //! `raycsg bench`: rays per second of ray classification on fixed workloads.
 
+pub mod accuracy;
+pub mod images;
+pub mod plot;
 pub mod report;
+pub mod tolerance;
+pub mod volume;
 
 use std::time::Instant;
 
