@@ -79,6 +79,10 @@ pub enum Command {
         /// The relative error to reach.
         #[arg(long, default_value_t = 1e-4)]
         rel_tol: f64,
+        /// Build the solid with this relative model tolerance instead of
+        /// the default 1e-9 (for studies of the tolerance policy).
+        #[arg(long)]
+        rel_model: Option<f64>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -243,13 +247,24 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 _ => Err(Error::Usage("give either --origin and --dir, or --rays FILE".into())),
             }
         }
-        Some(Command::Volume { model, rel_tol, json }) => {
+        Some(Command::Volume { model, rel_tol, rel_model, json }) => {
             if !(MIN_REL_TOL..1.0).contains(&rel_tol) {
                 return Err(Error::Usage(format!(
                     "--rel-tol must be at least {MIN_REL_TOL:e} and below 1, found {rel_tol:e}"
                 )));
             }
-            let solid = load_solid(&model)?;
+            let solid = match rel_model {
+                Some(rel) => {
+                    let max = crate::tol::MAX_REL_MODEL;
+                    if !(rel > 0.0 && rel <= max) {
+                        return Err(Error::Usage(format!(
+                            "--rel-model must be above 0 and at most {max:e}, found {rel:e}"
+                        )));
+                    }
+                    Solid::build_with_tolerance(&load_model(&model)?, rel)?
+                }
+                None => load_solid(&model)?,
+            };
             let v = solid.volume(rel_tol);
             let line = if json {
                 json!({"volume": v.volume, "error_bound": v.error_bound, "rays": v.rays, "seconds": v.seconds}).to_string()

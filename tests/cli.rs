@@ -461,6 +461,64 @@ fn bench_runs_every_workload() {
     assert!(out.lines().nth(1).is_some_and(|l| l.contains(" 1 prims ") && l.contains(" 32 rays ")), "{out}");
 }
 
+/// `bench accuracy --quick --out`: a well-formed page whose every plot is a
+/// real PNG beside it. Without manifold3d the command must fail, saying how
+/// to install it.
+#[test]
+fn bench_accuracy_writes_a_page_and_its_plots() {
+    let dir = Dir::new("accuracy");
+    // The options of `bench` itself do not mix with its subcommands.
+    fails_with(&dir, 2, &["bench", "--runs", "1", "accuracy"], "");
+    fails_with(&dir, 2, &["bench", "accuracy", "--runs", "1"], "");
+    let args = ["bench", "accuracy", "--quick", "--out", "docs/ACCURACY.md"];
+    let has_manifold =
+        Command::new("python3").args(["-c", "import manifold3d"]).output().is_ok_and(|o| o.status.success());
+    if !has_manifold {
+        let (_, stderr) = fails_with(&dir, 1, &args, "");
+        says(&stderr, &["manifold3d", "pip install manifold3d"]);
+        eprintln!(
+            "skipped the rest of bench_accuracy_writes_a_page_and_its_plots: manifold3d is not installed"
+        );
+        return;
+    }
+    let out = ok(&dir, &args, "");
+    says(&out, &["wrote docs/ACCURACY.md"]);
+    let page = std::fs::read_to_string(dir.0.join("docs/ACCURACY.md")).expect("the page was written");
+    assert!(page.starts_with("# Accuracy"), "{page}");
+    says(&page, &["--quick", "| machine |", "## 1 Volume", "## 2 Images", "## 3 Tolerance", "manifold3d"]);
+    assert!(!page.contains("NaN") && !page.contains("| inf"), "{page}");
+    // Every table row has as many cells as its header.
+    let mut cells = None;
+    for line in page.lines() {
+        if line.starts_with('|') {
+            let n = line.matches('|').count();
+            match cells {
+                None => cells = Some(n),
+                Some(c) => assert_eq!(n, c, "a ragged table row: {line}"),
+            }
+        } else {
+            cells = None;
+        }
+    }
+    // Every plot linked is a PNG in docs/accuracy, and every PNG there is linked.
+    let links: Vec<&str> = page
+        .match_indices("](accuracy/")
+        .map(|(i, _)| &page[i + 2..i + 2 + page[i + 2..].find(')').unwrap()])
+        .collect();
+    assert!(links.len() >= 7, "{links:?}");
+    for link in &links {
+        let path = dir.0.join("docs").join(link);
+        let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{link} is not a PNG");
+        let img = image::load_from_memory(&bytes).expect("the plot decodes").into_rgb8();
+        assert_eq!(img.dimensions(), (900, 560), "{link}");
+        let distinct: std::collections::HashSet<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+        assert!(distinct.len() > 20, "{link} is nearly blank");
+    }
+    let files = std::fs::read_dir(dir.0.join("docs/accuracy")).expect("the plot folder").count();
+    assert_eq!(files, links.len(), "{links:?}");
+}
+
 #[test]
 fn no_arguments_renders_the_demo_and_says_where() {
     let dir = Dir::new("demo");

@@ -153,6 +153,12 @@ fn utc_now() -> String {
     format!("{y:04}-{m:02}-{d:02} {:02}:{:02}", rem / 3600, rem % 3600 / 60)
 }
 
+/// Tells standard error how far the measurement has got (the full run
+/// takes minutes).
+pub fn progress(what: &str) {
+    eprintln!("bench accuracy: {what}");
+}
+
 /// A markdown table.
 #[must_use]
 pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {

@@ -1,7 +1,7 @@
 //! The Images section: how far a render at N samples per pixel is from a
 //! 256-sample reference, against N and against seconds.
 
-use crate::bench::accuracy::{fit, secs, sig, table};
+use crate::bench::accuracy::{fit, progress, secs, sig, table};
 use crate::bench::report::{Plot, Section, Series};
 use crate::error::Result;
 use crate::load::{Format, parse_scene};
@@ -55,9 +55,11 @@ pub fn section(quick: bool) -> Result<Section> {
         let camera = scene.camera.unwrap_or_default().resolve(&scene.framed_bounds(), w, h);
         let tracer = Tracer::new(&scene, Shading::Whitted);
         let reference = render_with(&tracer, &camera, reference_spp, false, &|_| {});
+        progress(&format!("images: {name} reference at {reference_spp} spp: {}", secs(reference.seconds)));
         let mut rows = Vec::new();
         for &spp in spps {
             let f = render_with(&tracer, &camera, spp, false, &|_| {});
+            progress(&format!("images: {name} at {spp} spp: {}", secs(f.seconds)));
             let c = f.counts;
             rows.push(Row {
                 spp,

@@ -130,7 +130,7 @@ pub fn draw(plot: &Plot) -> Result<Vec<u8>> {
         let root = BitMapBackend::with_buffer(&mut buf, (WIDTH, HEIGHT)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
         let caption = if dropped > 0 {
-            format!("{} ({dropped} zero points not shown)", plot.title)
+            format!("{} ({dropped} points not shown: zero or missing)", plot.title)
         } else {
             plot.title.clone()
         };

@@ -8,14 +8,16 @@
 //! piece), and the class of points near its coincident surfaces.
 
 use std::f64::consts::PI;
-use std::time::Instant;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 use glam::{DAffine3, DMat3, DVec3};
 
-use crate::bench::accuracy::{secs, sig, table};
+use crate::bench::accuracy::{progress, secs, sig, table};
 use crate::bench::report::{Plot, Section, Series};
 use crate::csg::{Scratch, Solid};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::load::{Format, parse_model};
 use crate::query::Class;
 use crate::ray::Ray;
@@ -195,18 +197,75 @@ fn cases() -> Vec<Case> {
     ]
 }
 
+/// Seconds a volume query of the full run may take before it is stopped.
+const VOLUME_BUDGET: f64 = 20.0;
+
 /// The offsets of the probes from their surface (both sides), relative
 /// to the model's size; 0 puts a probe on the surface.
 const OFFSETS: [f64; 4] = [0.0, 1e-12, 1e-8, 1e-4];
+
+/// A volume query run in a child process (`raycsg volume --rel-model`), so
+/// that one which does not converge can be stopped at its time budget.
+#[derive(Clone, Copy, Debug)]
+enum Vol {
+    Done { volume: f64, bound: f64, seconds: f64 },
+    /// Stopped unfinished after this many seconds.
+    TimedOut(f64),
+}
+
+/// Runs `raycsg volume FILE --rel-tol TOL --rel-model REL --json` with this
+/// program, stopping it after `budget` seconds.
+fn volume_in_child(file: &Path, rel: f64, vol_tol: f64, budget: f64) -> Result<Vol> {
+    let exe = std::env::current_exe().map_err(|e| Error::Usage(format!("cannot find this program: {e}")))?;
+    let mut child = Command::new(&exe)
+        .arg("volume")
+        .arg(file)
+        .args(["--rel-tol", &format!("{vol_tol:e}"), "--rel-model", &format!("{rel:e}"), "--json"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| Error::Usage(format!("cannot run {} volume: {e}", exe.display())))?;
+    let start = Instant::now();
+    loop {
+        match child.try_wait() {
+            Ok(Some(_)) => break,
+            Ok(None) if start.elapsed().as_secs_f64() < budget => std::thread::sleep(Duration::from_millis(10)),
+            _ => {
+                // Only this child is stopped, by its own handle.
+                let _ = child.kill();
+                let _ = child.wait();
+                return Ok(Vol::TimedOut(start.elapsed().as_secs_f64()));
+            }
+        }
+    }
+    let out = child.wait_with_output().map_err(|e| Error::Usage(format!("raycsg volume: {e}")))?;
+    let v: Option<serde_json::Value> = serde_json::from_slice(&out.stdout).ok();
+    let num = |k: &str| v.as_ref().and_then(|v| v.get(k)).and_then(serde_json::Value::as_f64);
+    match (out.status.success(), num("volume"), num("error_bound"), num("seconds")) {
+        (true, Some(volume), Some(bound), Some(seconds)) => Ok(Vol::Done { volume, bound, seconds }),
+        _ => Err(Error::Usage(format!(
+            "raycsg volume {} --rel-model {rel:e} failed: {}",
+            file.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))),
+    }
+}
+
+/// A table cell of a finished volume, or a dash.
+fn vol_cell(v: Vol, f: impl Fn(f64) -> String) -> String {
+    match v {
+        Vol::Done { volume, .. } => f(volume),
+        Vol::TimedOut(_) => "did not finish".into(),
+    }
+}
 
 /// One case at one tolerance.
 struct Row {
     rel: f64,
     linear: f64,
     build: f64,
-    volume: f64,
-    bound: f64,
-    volume_s: f64,
+    vol: Vol,
     /// Rays with more spans than the exact solid has, and with fewer.
     more: usize,
     fewer: usize,
@@ -229,10 +288,31 @@ pub fn section(quick: bool) -> Result<Section> {
     let (n_rays, n_probes) = if quick { (200, 40) } else { (20_000, 500) };
     let vol_tol = if quick { 1e-2 } else { 1e-4 };
     let all = cases();
-    let cases: Vec<&Case> = if quick { all.iter().step_by(2).collect() } else { all.iter().collect() };
+    // Quick: A − A and the shell, whose volumes are fast.
+    let cases: Vec<&Case> = if quick { vec![&all[0], &all[4]] } else { all.iter().collect() };
+    let budget = if quick { 5.0 } else { VOLUME_BUDGET };
+    let dir = std::env::temp_dir().join(format!("raycsg-tolerance-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|source| Error::Io { path: dir.clone(), source })?;
+    let measured = measure(&cases, rels, n_rays, n_probes, vol_tol, budget, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(assemble(&measured?, vol_tol, budget))
+}
+
+/// The measurements of every case at every tolerance.
+fn measure<'c>(
+    cases: &[&'c Case],
+    rels: &[f64],
+    n_rays: usize,
+    n_probes: usize,
+    vol_tol: f64,
+    budget: f64,
+    dir: &Path,
+) -> Result<Vec<(&'c Case, Vec<Row>)>> {
     let mut results = Vec::new();
-    for c in &cases {
+    for c in cases {
         let model = parse_model(c.name, &c.scad, Format::Scad)?;
+        let file = dir.join(format!("case{}.scad", results.len()));
+        std::fs::write(&file, &c.scad).map_err(|source| Error::Io { path: file.clone(), source })?;
         // The same rays and points at every tolerance.
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
         let rays: Vec<Ray> = (0..n_rays)
@@ -255,7 +335,15 @@ pub fn section(quick: bool) -> Result<Section> {
             let t0 = Instant::now();
             let solid = Solid::build_with_tolerance(&model, rel)?;
             let build = t0.elapsed().as_secs_f64();
-            let v = solid.volume(vol_tol);
+            let vol = volume_in_child(&file, rel, vol_tol, budget)?;
+            progress(&format!(
+                "tolerance: {} at {rel:e}: volume {}",
+                c.name,
+                match vol {
+                    Vol::Done { seconds, .. } => secs(seconds),
+                    Vol::TimedOut(s) => format!("stopped after {}", secs(s)),
+                }
+            ));
             let mut scratch = Scratch::default();
             let t1 = Instant::now();
             let (mut more, mut fewer) = (0, 0);
@@ -279,9 +367,7 @@ pub fn section(quick: bool) -> Result<Section> {
                 rel,
                 linear: solid.tolerance().linear,
                 build,
-                volume: v.volume,
-                bound: v.error_bound,
-                volume_s: v.seconds,
+                vol,
                 more,
                 fewer,
                 rays: rays.len(),
@@ -294,17 +380,18 @@ pub fn section(quick: bool) -> Result<Section> {
         }
         results.push((*c, rows));
     }
-    Ok(assemble(&results, vol_tol))
+    Ok(results)
 }
 
-fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64) -> Section {
+fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64, budget: f64) -> Section {
     let mut t = format!(
         "Coincident cases, each built by `Solid::build_with_tolerance(model, rel)` at relative model \
          tolerances around the default `tol::REL_MODEL` = {REL_MODEL:e}. The linear tolerance in force \
          is max(rel × diagonal, 64 ulps × largest coordinate), so below about 1e-14 the ulp floor \
          decides and the rows agree. For each tolerance:\n\n\
-         - **volume**: `volume(rel_tol = {vol_tol:e})`, its error relative to the exact volume (for \
-         A − A, whose volume is 0, relative to A's);\n\
+         - **volume**: `raycsg volume --rel-tol {vol_tol:e} --rel-model REL` in a child process, \
+         stopped if it has not finished after {budget:.0} s; its error relative to the exact volume \
+         (for A − A, whose volume is 0, relative to A's);\n\
          - **rays**: rays aimed in random directions through random points of the exact solid's \
          interior (through the inner ball for the shell), counted when they have more spans than \
          the exact solid gives them (a seam or a film) or fewer (a lost piece), with the time per ray \
@@ -373,10 +460,16 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64) -> Section {
                         format!("{:.0e}", r.rel),
                         sig(r.linear, 2),
                         secs(r.build),
-                        sig(r.volume, 10),
-                        sig((r.volume - c.volume).abs() / c.volume_scale, 2),
-                        sig(r.bound / c.volume_scale, 2),
-                        secs(r.volume_s),
+                        vol_cell(r.vol, |v| sig(v, 10)),
+                        vol_cell(r.vol, |v| sig((v - c.volume).abs() / c.volume_scale, 2)),
+                        match r.vol {
+                            Vol::Done { bound, .. } => sig(bound / c.volume_scale, 2),
+                            Vol::TimedOut(_) => "—".into(),
+                        },
+                        match r.vol {
+                            Vol::Done { seconds, .. } => secs(seconds),
+                            Vol::TimedOut(s) => format!("stopped at {}", secs(s)),
+                        },
                         format!("{} / {}", r.more, r.rays),
                         format!("{} / {}", r.fewer, r.rays),
                         secs(r.ray_s / r.rays as f64),
@@ -389,7 +482,13 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64) -> Section {
         );
         vol_plot.series.push(Series {
             name: c.name.to_owned(),
-            points: rows.iter().map(|r| (r.rel, (r.volume - c.volume).abs() / c.volume_scale)).collect(),
+            points: rows
+                .iter()
+                .map(|r| match r.vol {
+                    Vol::Done { volume, .. } => (r.rel, (volume - c.volume).abs() / c.volume_scale),
+                    Vol::TimedOut(_) => (r.rel, f64::NAN),
+                })
+                .collect(),
         });
         bad_plot.series.push(Series {
             name: c.name.to_owned(),
@@ -400,6 +499,7 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64) -> Section {
             points: rows.iter().map(|r| (r.rel, 1e6 * r.ray_s / r.rays as f64)).collect(),
         });
     }
-    t += "\nA volume error of 0 is not shown on the log plot (its caption counts such points).\n";
+    t += "\nA volume error of 0, or a volume stopped unfinished, is not shown on the log plot (its \
+          caption counts such points).\n";
     Section { title: "Tolerance".into(), text: t, plots: vec![vol_plot, bad_plot, time_plot] }
 }

@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 
 use serde_json::{Value, json};
 
-use crate::bench::accuracy::{fit, secs, sig, table};
+use crate::bench::accuracy::{fit, progress, secs, sig, table};
 use crate::bench::report::{Plot, Section, Series};
 use crate::csg::Solid;
 use crate::error::{Error, Result};
@@ -111,6 +111,7 @@ pub fn section(quick: bool) -> Result<Section> {
         "segments": segments,
         "runs": runs,
     });
+    progress("volume: manifold3d meshes");
     let (version, mesh) = run_manifold(&request, &cases)?;
 
     let mut kernel = Vec::new();
@@ -118,6 +119,7 @@ pub fn section(quick: bool) -> Result<Section> {
         let solid = Solid::build(m)?;
         for &t in tols {
             let v = solid.volume(t);
+            progress(&format!("volume: kernel, {} at {t:e}: {}", cases[i].name, secs(v.seconds)));
             kernel.push(KernelRow {
                 case: i,
                 rel_tol: t,
