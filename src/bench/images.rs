@@ -43,9 +43,9 @@ struct Row {
 /// # Errors
 /// If a scene does not parse or build.
 pub fn section(quick: bool) -> Result<Section> {
-    let (w, h) = if quick { (48, 36) } else { (240, 180) };
+    let (w, h) = if quick { (48, 36) } else { (200, 150) };
     let reference_spp = if quick { 16 } else { REFERENCE_SPP };
-    let spps: &[u32] = if quick { &[1, 2, 4] } else { &[1, 2, 4, 8, 16, 32, 64] };
+    let spps: &[u32] = if quick { &[1, 2, 4] } else { &[1, 2, 4, 8, 9, 16, 32, 36, 64] };
     let scenes: &[(&str, &str)] = if quick { &SCENES[..1] } else { &SCENES };
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
 
@@ -143,6 +143,22 @@ pub fn section(quick: bool) -> Result<Section> {
             .collect();
         if let Some((_, b)) = fit(&times) {
             t += &format!("Time grows as spp^{b:.2}.\n");
+        }
+        // A count that is not a square leaves part of the last row of strata empty.
+        let at = |n: u32| rows.iter().find(|r| r.spp == n).map(|r| r.rmse * f64::from(n).sqrt());
+        for (a, b) in [(8, 9), (32, 36)] {
+            if let (Some(x), Some(y)) = (at(a), at(b)) {
+                t += &format!(
+                    "RMSE × √spp at {a} spp (a {}-column grid with {} of its cells empty): {}; at {b} spp \
+                     (a full {}×{} grid): {}.\n",
+                    f64::from(a).sqrt().ceil(),
+                    (f64::from(a).sqrt().ceil() as u32).pow(2) - a,
+                    sig(x, 3),
+                    f64::from(b).sqrt(),
+                    f64::from(b).sqrt(),
+                    sig(y, 3)
+                );
+            }
         }
         let short = name.trim_start_matches("csg-scenes/").trim_end_matches(".ron");
         rmse_plot.series.push(Series {

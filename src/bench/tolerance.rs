@@ -198,7 +198,7 @@ fn cases() -> Vec<Case> {
 }
 
 /// Seconds a volume query of the full run may take before it is stopped.
-const VOLUME_BUDGET: f64 = 20.0;
+const VOLUME_BUDGET: f64 = 10.0;
 
 /// The offsets of the probes from their surface (both sides), relative
 /// to the model's size; 0 puts a probe on the surface.
@@ -208,7 +208,11 @@ const OFFSETS: [f64; 4] = [0.0, 1e-12, 1e-8, 1e-4];
 /// that one which does not converge can be stopped at its time budget.
 #[derive(Clone, Copy, Debug)]
 enum Vol {
-    Done { volume: f64, bound: f64, seconds: f64 },
+    Done {
+        volume: f64,
+        bound: f64,
+        seconds: f64,
+    },
     /// Stopped unfinished after this many seconds.
     TimedOut(f64),
 }
@@ -230,7 +234,9 @@ fn volume_in_child(file: &Path, rel: f64, vol_tol: f64, budget: f64) -> Result<V
     loop {
         match child.try_wait() {
             Ok(Some(_)) => break,
-            Ok(None) if start.elapsed().as_secs_f64() < budget => std::thread::sleep(Duration::from_millis(10)),
+            Ok(None) if start.elapsed().as_secs_f64() < budget => {
+                std::thread::sleep(Duration::from_millis(10))
+            }
             _ => {
                 // Only this child is stopped, by its own handle.
                 let _ = child.kill();
@@ -445,6 +451,7 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64, budget: f64) -> Section
                 "volume",
                 "error (rel)",
                 "bound (rel)",
+                "within bound",
                 "volume time",
                 "rays: more spans",
                 "rays: fewer",
@@ -464,6 +471,13 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64, budget: f64) -> Section
                         vol_cell(r.vol, |v| sig((v - c.volume).abs() / c.volume_scale, 2)),
                         match r.vol {
                             Vol::Done { bound, .. } => sig(bound / c.volume_scale, 2),
+                            Vol::TimedOut(_) => "—".into(),
+                        },
+                        match r.vol {
+                            Vol::Done { volume, bound, .. } if (volume - c.volume).abs() <= bound => {
+                                "yes".into()
+                            }
+                            Vol::Done { .. } => "**no**".into(),
                             Vol::TimedOut(_) => "—".into(),
                         },
                         match r.vol {
@@ -499,6 +513,29 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64, budget: f64) -> Section
             points: rows.iter().map(|r| (r.rel, 1e6 * r.ray_s / r.rays as f64)).collect(),
         });
     }
+    t += "\n### What changes with the tolerance\n\n";
+    for (c, rows) in results {
+        let list = |pred: &dyn Fn(&Row) -> bool| {
+            let v: Vec<String> = rows.iter().filter(|r| pred(r)).map(|r| format!("{:.0e}", r.rel)).collect();
+            if v.is_empty() { "none".to_owned() } else { v.join(", ") }
+        };
+        t += &format!(
+            "- **{}**: rays with extra spans at rel {}; rays with missing spans at {}; points classified \
+             on the wrong side at {}; volume unfinished after {budget:.0} s at {}; time per ray from {} to {}.\n",
+            c.name,
+            list(&|r| r.more > 0),
+            list(&|r| r.fewer > 0),
+            list(&|r| r.wrong > 0),
+            list(&|r| matches!(r.vol, Vol::TimedOut(_))),
+            secs(rows.iter().map(|r| r.ray_s / r.rays as f64).fold(f64::INFINITY, f64::min)),
+            secs(rows.iter().map(|r| r.ray_s / r.rays as f64).fold(0.0, f64::max)),
+        );
+    }
+    t += "\nThe volume's bound covers the integration only: what regularization removes at the \
+          tolerance (spans shorter than it, near edges and silhouettes) is a change of the solid, not an \
+          error of the integral, so at coarse tolerances the error can exceed the bound. Times per ray \
+          and per point are short measurements on a shared machine and vary by several times between \
+          rows for no reason of their own.\n";
     t += "\nA volume error of 0, or a volume stopped unfinished, is not shown on the log plot (its \
           caption counts such points).\n";
     Section { title: "Tolerance".into(), text: t, plots: vec![vol_plot, bad_plot, time_plot] }

@@ -219,6 +219,7 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
           many seconds one more digit adds, on average over the range). The kernel's digits are \
           those it achieved, not those it was asked for: it often exceeds its target by far.\n\n";
     let mut rows = Vec::new();
+    let mut slopes: Vec<(&str, f64)> = Vec::new();
     for (i, c) in cases.iter().enumerate() {
         let k: Vec<(f64, f64)> = kernel
             .iter()
@@ -231,7 +232,9 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
             .map(|r| (-rel_err(r.volume, c.volume).log10(), r.seconds()))
             .collect();
         for (name, pts) in [("kernel", k), ("manifold3d", m)] {
-            rows.push(digit_row(c.name, name, &pts));
+            let (row, b) = digit_row(c.name, name, &pts);
+            rows.push(row);
+            slopes.extend(b.map(|b| (name, b)));
         }
     }
     t += &table(
@@ -245,10 +248,23 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
         ],
         &rows,
     );
-    t += "\nOn these models the kernel's time grows slowly with the digits asked for, since \
-          tanh-sinh quadrature converges double-exponentially on each smooth piece; a mesh's error \
-          falls as 1/N² while its triangles and time grow as N², so each digit costs about ten times \
-          the time (b ≈ 1), and the digits stop at what f64 mesh volumes and the segment count allow.\n";
+    let slopes = |approach: &str| -> Vec<f64> {
+        slopes.iter().filter(|(a, _)| *a == approach).map(|(_, b)| *b).collect()
+    };
+    let range = |v: &[f64]| {
+        let (a, b) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        if v.is_empty() { "n/a".to_owned() } else { format!("{a:.2} to {b:.2}") }
+    };
+    t += &format!(
+        "\nMeasured slopes b: kernel {}, manifold3d {}. What to expect: a mesh's volume error falls \
+         as 1/N² while its triangles (and so its time, once meshing dominates) grow as N², so b near 1 \
+         (ten times the time per digit); the kernel refines where its error estimate says, with \
+         tanh-sinh quadrature that converges double-exponentially on each smooth piece, and its time \
+         is dominated by a floor of rays it casts at any tolerance (every piece gets a few levels), \
+         so b well below 1. The mesh's digits also stop at the largest N measured.\n",
+        range(&slopes("kernel")),
+        range(&slopes("manifold3d"))
+    );
 
     let mut rays = Plot {
         file: "volume-error-vs-rays".into(),
@@ -296,22 +312,24 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
     Section { title: "Volume".into(), text: t, plots: vec![rays, time] }
 }
 
-fn digit_row(model: &str, approach: &str, pts: &[(f64, f64)]) -> Vec<String> {
+/// A row of the cost-of-a-digit table, and the slope b of log10(seconds) against digits.
+fn digit_row(model: &str, approach: &str, pts: &[(f64, f64)]) -> (Vec<String>, Option<f64>) {
     let (d0, d1) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
     let (s0, s1) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
     let logs: Vec<(f64, f64)> = pts.iter().filter(|p| p.1 > 0.0).map(|p| (p.0, p.1.log10())).collect();
-    let ratio = fit(&logs)
-        .map_or_else(|| "n/a".into(), |(_, b)| format!("× {} (b = {:.2})", sig(10f64.powf(b), 3), b));
+    let b = fit(&logs).map(|(_, b)| b);
+    let ratio = b.map_or_else(|| "n/a".into(), |b| format!("× {} (b = {:.2})", sig(10f64.powf(b), 3), b));
     let per =
         fit(pts).map_or_else(|| "n/a".into(), |(_, b)| secs(b.abs()) + if b < 0.0 { " less" } else { "" });
-    vec![
+    let row = vec![
         model.to_owned(),
         approach.to_owned(),
         format!("{d0:.1} to {d1:.1}"),
         format!("{} to {}", secs(s0), secs(s1)),
         ratio,
         per,
-    ]
+    ];
+    (row, b)
 }
 
 /// Runs the manifold3d script on `request`: its version and rows.
