@@ -171,9 +171,26 @@ pub fn draw(plot: &Plot) -> Result<Vec<u8>> {
                 .map_err(|e| fail(e.to_string()))?;
         }
         if series.iter().any(|s| !s.0.is_empty()) {
+            // The legend goes in the corner with the fewest points under it.
+            let under = |fx: f64, fy: f64| {
+                let (cx, cy) = (x0 + fx * (x1 - x0), y0 + fy * (y1 - y0));
+                series
+                    .iter()
+                    .flat_map(|s| s.1.iter())
+                    .filter(|p| (p.0 - cx).abs() < 0.4 * (x1 - x0) && (p.1 - cy).abs() < 0.3 * (y1 - y0))
+                    .count()
+            };
+            let corners = [
+                (SeriesLabelPosition::UpperRight, under(1.0, 1.0)),
+                (SeriesLabelPosition::UpperLeft, under(0.0, 1.0)),
+                (SeriesLabelPosition::LowerLeft, under(0.0, 0.0)),
+                (SeriesLabelPosition::LowerRight, under(1.0, 0.0)),
+            ];
+            let corner =
+                corners.into_iter().min_by_key(|c| c.1).map_or(SeriesLabelPosition::UpperRight, |c| c.0);
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
+                .position(corner)
                 .background_style(WHITE.mix(0.85))
                 .border_style(RGBColor(160, 160, 160))
                 .label_font((FAMILY, 15))

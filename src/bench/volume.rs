@@ -212,6 +212,8 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
     );
 
     // The cost of a digit: the slope of log10(seconds) against digits.
+    t += "\nIn the plots the points of each model are joined in the order of `rel_tol` (1e-2 first), \
+          so a line that turns back means a tighter tolerance that took fewer rays.\n";
     t += "\n### What a further digit costs\n\n\
           For each approach and model, a least-squares line through (digits, log10 seconds) over \
           the measured points; its slope b says each further digit multiplies the time by 10^b. \
@@ -268,9 +270,18 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
 
     let mut rays = Plot {
         file: "volume-error-vs-rays".into(),
-        title: "Kernel volume: relative error against rays".into(),
+        title: "Kernel volume: actual relative error against rays".into(),
         x_label: "rays cast".into(),
         y_label: "relative error".into(),
+        log_x: true,
+        log_y: true,
+        series: Vec::new(),
+    };
+    let mut bounds = Plot {
+        file: "volume-bound-vs-rays".into(),
+        title: "Kernel volume: reported error bound against rays".into(),
+        x_label: "rays cast".into(),
+        y_label: "error bound (relative)".into(),
         log_x: true,
         log_y: true,
         series: Vec::new(),
@@ -287,11 +298,11 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
     for (i, c) in cases.iter().enumerate() {
         let ks: Vec<&KernelRow> = kernel.iter().filter(|r| r.case == i).collect();
         rays.series.push(Series {
-            name: format!("{}: actual", c.name),
+            name: c.name.to_owned(),
             points: ks.iter().map(|r| (r.rays as f64, rel_err(r.volume, c.volume))).collect(),
         });
-        rays.series.push(Series {
-            name: format!("{}: bound", c.name),
+        bounds.series.push(Series {
+            name: c.name.to_owned(),
             points: ks.iter().map(|r| (r.rays as f64, r.bound / c.volume)).collect(),
         });
         time.series.push(Series {
@@ -309,7 +320,7 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
                 .collect(),
         });
     }
-    Section { title: "Volume".into(), text: t, plots: vec![rays, time] }
+    Section { title: "Volume".into(), text: t, plots: vec![rays, bounds, time] }
 }
 
 /// A row of the cost-of-a-digit table, and the slope b of log10(seconds) against digits.
