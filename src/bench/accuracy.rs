@@ -5,17 +5,18 @@
 //! is the machine header, then every section of [`SECTIONS`] in order.
 //! Adding a section is one line in that list.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
-use crate::bench::report::{Plot, Section};
+use crate::bench::report::Section;
 use crate::bench::{images, plot, tolerance, volume};
 use crate::error::{Error, Result};
 
 /// What a section is: measured with the tiny workloads when `quick`.
 pub type SectionFn = fn(bool) -> Result<Section>;
 
-/// The sections of the page, in order.
+/// The sections of the page, in order. A section that cannot fail is
+/// listed as `|quick| Ok(module::section(quick))`.
 pub const SECTIONS: &[SectionFn] = &[volume::section, images::section, tolerance::section];
 
 /// Where the plots go, relative to the page's folder.
@@ -30,6 +31,11 @@ pub const PLOT_DIR: &str = "accuracy";
 /// cannot be written.
 pub fn run(quick: bool, out: Option<&Path>, command: &str) -> Result<String> {
     let start = Instant::now();
+    // The folder first, so that a bad path fails before minutes of measuring.
+    let dir = out.map(|o| o.parent().unwrap_or(Path::new("")).join(PLOT_DIR));
+    if let Some(d) = &dir {
+        std::fs::create_dir_all(d).map_err(|source| Error::Io { path: d.clone(), source })?;
+    }
     let mut sections = Vec::new();
     for f in SECTIONS {
         sections.push(f(quick)?);
@@ -46,9 +52,7 @@ pub fn run(quick: bool, out: Option<&Path>, command: &str) -> Result<String> {
             return Err(Error::Usage(format!("two plots are named `{}`", p.file)));
         }
     }
-    let dir = out.map(|o| o.parent().unwrap_or(Path::new("")).join(PLOT_DIR));
     if let Some(d) = &dir {
-        std::fs::create_dir_all(d).map_err(|source| Error::Io { path: d.clone(), source })?;
         for p in sections.iter().flat_map(|s| &s.plots) {
             plot::write_png(p, &d.join(format!("{}.png", p.file)))?;
         }
@@ -219,18 +223,6 @@ pub fn fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
     }
     let b = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
     Some((my - b * mx, b))
-}
-
-/// The plots of a section, for its callers' convenience.
-#[must_use]
-pub fn plots_of(sections: &[Section]) -> Vec<&Plot> {
-    sections.iter().flat_map(|s| &s.plots).collect()
-}
-
-/// The default page written by `--out`.
-#[must_use]
-pub fn default_out() -> PathBuf {
-    PathBuf::from("docs/ACCURACY.md")
 }
 
 #[cfg(test)]

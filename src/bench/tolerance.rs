@@ -200,6 +200,9 @@ fn cases() -> Vec<Case> {
 /// Seconds a volume query of the full run may take before it is stopped.
 const VOLUME_BUDGET: f64 = 10.0;
 
+/// The ray and point passes are timed this many times; the best is kept.
+const TIMING_RUNS: usize = 5;
+
 /// The offsets of the probes from their surface (both sides), relative
 /// to the model's size; 0 puts a probe on the surface.
 const OFFSETS: [f64; 4] = [0.0, 1e-12, 1e-8, 1e-4];
@@ -351,24 +354,29 @@ fn measure<'c>(
                 }
             ));
             let mut scratch = Scratch::default();
-            let t1 = Instant::now();
-            let (mut more, mut fewer) = (0, 0);
-            for ray in &rays {
-                let n = solid.spans_with(ray, 0.0, f64::INFINITY, &mut scratch).len();
-                more += usize::from(n > c.spans);
-                fewer += usize::from(n < c.spans);
-            }
-            let ray_s = t1.elapsed().as_secs_f64();
-            let t2 = Instant::now();
-            let (mut on, mut wrong) = (0, 0);
-            for &(p, inside) in &probes {
-                match solid.classify(p) {
-                    Class::On => on += 1,
-                    Class::In => wrong += usize::from(!inside),
-                    Class::Out => wrong += usize::from(inside),
+            // Each pass is a few milliseconds: the best of TIMING_RUNS.
+            let (mut ray_s, mut classify_s) = (f64::INFINITY, f64::INFINITY);
+            let (mut more, mut fewer, mut on, mut wrong) = (0, 0, 0, 0);
+            for _ in 0..TIMING_RUNS {
+                let t1 = Instant::now();
+                (more, fewer) = (0, 0);
+                for ray in &rays {
+                    let n = solid.spans_with(ray, 0.0, f64::INFINITY, &mut scratch).len();
+                    more += usize::from(n > c.spans);
+                    fewer += usize::from(n < c.spans);
                 }
+                ray_s = ray_s.min(t1.elapsed().as_secs_f64());
+                let t2 = Instant::now();
+                (on, wrong) = (0, 0);
+                for &(p, inside) in &probes {
+                    match solid.classify(p) {
+                        Class::On => on += 1,
+                        Class::In => wrong += usize::from(!inside),
+                        Class::Out => wrong += usize::from(inside),
+                    }
+                }
+                classify_s = classify_s.min(t2.elapsed().as_secs_f64());
             }
-            let classify_s = t2.elapsed().as_secs_f64();
             rows.push(Row {
                 rel,
                 linear: solid.tolerance().linear,
@@ -401,10 +409,10 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64, budget: f64) -> Section
          - **rays**: rays aimed in random directions through random points of the exact solid's \
          interior (through the inner ball for the shell), counted when they have more spans than \
          the exact solid gives them (a seam or a film) or fewer (a lost piece), with the time per ray \
-         (`spans_with`, one thread);\n\
+         (`spans_with`, one thread, the best of {TIMING_RUNS} passes);\n\
          - **points**: points near the coincident surfaces (on them, and {} of the size off on \
          either side), classified: how many are `on`, and how many are `in` where the exact solid \
-         is out or `out` where it is in (wrong), with the time per point.\n\n",
+         is out or `out` where it is in (wrong), with the time per point (the best of {TIMING_RUNS} passes).\n\n",
         OFFSETS[1..].iter().map(|o| format!("{o:e}")).collect::<Vec<_>>().join(", ")
     );
     t += &table(
