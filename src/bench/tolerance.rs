@@ -528,12 +528,14 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64, budget: f64) -> Section
             if v.is_empty() { "none".to_owned() } else { v.join(", ") }
         };
         t += &format!(
-            "- **{}**: rays with extra spans at rel {}; rays with missing spans at {}; points classified \
-             on the wrong side at {}; volume unfinished after {budget:.0} s at {}; time per ray from {} to {}.\n",
+            "- **{}**, at the relative tolerances where each happens: seams or films (extra spans): {}; \
+             lost spans: {}; points on the wrong side: {}; volume outside its bound: {}; volume \
+             unfinished after {budget:.0} s: {}. Time per ray {} to {}.\n",
             c.name,
             list(&|r| r.more > 0),
             list(&|r| r.fewer > 0),
             list(&|r| r.wrong > 0),
+            list(&|r| matches!(r.vol, Vol::Done { volume, bound, .. } if (volume - c.volume).abs() > bound)),
             list(&|r| matches!(r.vol, Vol::TimedOut(_))),
             secs(rows.iter().map(|r| r.ray_s / r.rays as f64).fold(f64::INFINITY, f64::min)),
             secs(rows.iter().map(|r| r.ray_s / r.rays as f64).fold(0.0, f64::max)),
@@ -543,7 +545,7 @@ fn assemble(results: &[(&Case, Vec<Row>)], vol_tol: f64, budget: f64) -> Section
           tolerance (spans shorter than it, near edges and silhouettes) is a change of the solid, not an \
           error of the integral, so at coarse tolerances the error can exceed the bound. Times per ray \
           and per point are short measurements on a shared machine and vary by several times between \
-          rows for no reason of their own.\n";
+          rows from the machine's load alone.\n";
     t += "\nA volume error of 0, or a volume stopped unfinished, is not shown on the log plot (its \
           caption counts such points).\n";
     Section { title: "Tolerance".into(), text: t, plots: vec![vol_plot, bad_plot, time_plot] }
