@@ -690,6 +690,22 @@ fn rel_tol_out_of_range() {
     }
 }
 
+/// `volume --rel-model` builds with a chosen model tolerance: a coarse one
+/// still answers the sphere, and one out of range is refused.
+#[test]
+fn rel_model_chooses_the_model_tolerance() {
+    let dir = Dir::new("rel-model");
+    let model = dir.write("ball.ron", SPHERE);
+    let out = ok(&dir, &["volume", &model, "--rel-model", "1e-6", "--json"], "");
+    let v: Value = serde_json::from_str(out.trim()).expect("one JSON object");
+    let exact = 4.0 / 3.0 * PI * 8.0;
+    assert!((v["volume"].as_f64().expect("a volume") - exact).abs() < 1e-3 * exact, "{out}");
+    for bad in ["0", "0.5", "-1e-9", "NaN"] {
+        let err = fails(&dir, &["volume", &model, &format!("--rel-model={bad}")], "");
+        says(&err, &["--rel-model", "1e-2"]);
+    }
+}
+
 #[test]
 fn bad_command_lines_exit_2() {
     let dir = Dir::new("err-usage");
