@@ -31,6 +31,8 @@ pub const PLOT_DIR: &str = "accuracy";
 /// cannot be written.
 pub fn run(quick: bool, out: Option<&Path>, command: &str) -> Result<String> {
     let start = Instant::now();
+    // Before anything is written: the page and its plots are tracked files.
+    let commit = commit();
     // The folder first, so that a bad path fails before minutes of measuring.
     let dir = out.map(|o| o.parent().unwrap_or(Path::new("")).join(PLOT_DIR));
     if let Some(d) = &dir {
@@ -57,11 +59,18 @@ pub fn run(quick: bool, out: Option<&Path>, command: &str) -> Result<String> {
             plot::write_png(p, &d.join(format!("{}.png", p.file)))?;
         }
     }
-    Ok(page(&sections, quick, command, start.elapsed().as_secs_f64(), dir.is_some()))
+    Ok(page(&sections, quick, command, commit.as_deref(), start.elapsed().as_secs_f64(), dir.is_some()))
 }
 
 /// The page: header, contents, sections.
-fn page(sections: &[Section], quick: bool, command: &str, seconds: f64, plots_written: bool) -> String {
+fn page(
+    sections: &[Section],
+    quick: bool,
+    command: &str,
+    commit: Option<&str>,
+    seconds: f64,
+    plots_written: bool,
+) -> String {
     let mut t = String::from("# Accuracy and what it costs\n\n");
     t += "How much accuracy each approach gives for its time, measured on one machine by one run of\n\
           `raycsg bench accuracy`. Every number below was measured by that run; nothing is copied in.\n\
@@ -70,7 +79,7 @@ fn page(sections: &[Section], quick: bool, command: &str, seconds: f64, plots_wr
     if quick {
         t += "**This is a `--quick` run: tiny workloads that check the command works, not measurements to quote.**\n\n";
     }
-    t += &machine(command, seconds);
+    t += &machine(command, commit, seconds);
     t += "\n## Contents\n\n";
     for (i, s) in sections.iter().enumerate() {
         t += &format!("{}. [{}](#{})\n", i + 1, s.title, anchor(&format!("{} {}", i + 1, s.title)));
@@ -104,7 +113,7 @@ fn anchor(heading: &str) -> String {
 }
 
 /// The header: machine, date, version, command.
-fn machine(command: &str, seconds: f64) -> String {
+fn machine(command: &str, commit: Option<&str>, seconds: f64) -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
@@ -116,13 +125,7 @@ fn machine(command: &str, seconds: f64) -> String {
                 .map(String::from)
         })
         .unwrap_or_else(|| "unknown".into());
-    let commit = std::process::Command::new("git")
-        .args(["describe", "--always", "--dirty", "--abbrev=12"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
-        .filter(|s| !s.is_empty());
+
     let mut t = String::from("| | |\n|---|---|\n");
     t += &format!(
         "| machine | {cpu}, {cores} cores available, {} {} |\n",
@@ -138,6 +141,17 @@ fn machine(command: &str, seconds: f64) -> String {
     t += &format!("| command | `{command}` |\n");
     t += &format!("| run time | {seconds:.0} s for the whole page |\n");
     t
+}
+
+/// The commit the program runs in (`git describe`), if it runs in a work tree.
+fn commit() -> Option<String> {
+    std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--abbrev=12"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+        .filter(|s| !s.is_empty())
 }
 
 /// The current time as `YYYY-MM-DD HH:MM`, from the system clock.
