@@ -259,8 +259,9 @@ fn assemble(cases: &[&Case], kernel: &[KernelRow], mesh: &[MeshRow], version: &s
     };
     t += &format!(
         "\nMeasured slopes b: kernel {}, manifold3d {}. What to expect: a mesh's volume error falls \
-         as 1/N² while its triangles (and so its time, once meshing dominates) grow as N², so b near 1 \
-         (ten times the time per digit); the kernel refines where its error estimate says, with \
+         as 1/N² while its triangles (and so its time, once meshing dominates) grow as N² on a \
+         sphere, so b near 1 (ten times the time per digit), and as N on the Steinmetz solid, whose \
+         cylinders are strips of N facets, so b near 1/2; the kernel refines where its error estimate says, with \
          tanh-sinh quadrature that converges double-exponentially on each smooth piece, and its time \
          is dominated by a floor of rays it casts at any tolerance (every piece gets a few levels), \
          so b well below 1. The mesh's digits also stop at the largest N measured.\n",
