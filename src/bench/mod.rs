@@ -1,10 +1,15 @@
 //! `raycsg bench`: rays per second of ray classification on fixed workloads.
 
+pub mod accuracy;
 pub mod alloc;
+pub mod images;
+pub mod plot;
 pub mod precision;
 pub mod report;
 pub mod scaling;
 pub mod solver;
+pub mod tolerance;
+pub mod volume;
 
 use std::time::Instant;
 
