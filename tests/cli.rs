@@ -485,7 +485,20 @@ fn bench_accuracy_writes_a_page_and_its_plots() {
     says(&out, &["wrote docs/ACCURACY.md"]);
     let page = std::fs::read_to_string(dir.0.join("docs/ACCURACY.md")).expect("the page was written");
     assert!(page.starts_with("# Accuracy"), "{page}");
-    says(&page, &["--quick", "| machine |", "## 1 Volume", "## 2 Images", "## 3 Tolerance", "manifold3d"]);
+    says(
+        &page,
+        &[
+            "--quick",
+            "| machine |",
+            "## 1 Volume",
+            "## 2 Images",
+            "## 3 The naive against the stable quadratic",
+            "## 4 Tolerance",
+            "## 5 f32 against f64",
+            "## 6 What depth and width cost",
+            "manifold3d",
+        ],
+    );
     assert!(!page.contains("NaN") && !page.contains("| inf"), "{page}");
     // Every table row has as many cells as its header.
     let mut cells = None;
