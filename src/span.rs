@@ -311,14 +311,26 @@ impl SpanList {
 /// A sweep over the ends of two sorted disjoint lists, emitting the spans
 /// where `op(inside a, inside b)` holds. At equal t, entries are handled
 /// before exits, so that touching spans of a union never open a gap.
+///
+/// Where an end of one list and an end of the other are within `eps` of
+/// each other and rounding could have put either first with the same
+/// result (the faces of `A ∩ A'` for a copy `A'` of `A` that differs by a
+/// few ulps), the end reported is the one of the lower leaf index, at the
+/// `t` of the transition: which of two coincident faces a span names then
+/// does not flicker from ray to ray (the volume integration compares those
+/// names between samples, and the renderer shows their materials).
 fn combine(a: &[Span], b: &[Span], op: impl Fn(bool, bool) -> bool, flip_b: bool, eps: f64) -> SpanList {
     let mut out = SpanList::new();
     let (mut i, mut j) = (0, 0);
     let (mut in_a, mut in_b) = (false, false);
     let mut start: Option<Hit> = None;
+    // The previous end taken: as reported, whether from `a`, and the state
+    // before it.
+    let mut prev: Option<(Hit, bool, bool, bool)> = None;
     let next = |list: &[Span], k: usize, inside: bool| -> Option<Hit> {
         list.get(k).map(|s| if inside { s.exit } else { s.enter })
     };
+    let toggled = |(x, y): (bool, bool), from_a: bool| if from_a { (!x, y) } else { (x, !y) };
     loop {
         let ha = next(a, i, in_a);
         let hb = next(b, j, in_b);
@@ -331,6 +343,7 @@ fn combine(a: &[Span], b: &[Span], op: impl Fn(bool, bool) -> bool, flip_b: bool
                 x.t < y.t || (x.t == y.t && (!in_a || in_b))
             }
         };
+        let was = (in_a, in_b);
         let before = op(in_a, in_b);
         let hit = if take_a {
             let h = ha.expect("checked above");
@@ -349,12 +362,39 @@ fn combine(a: &[Span], b: &[Span], op: impl Fn(bool, bool) -> bool, flip_b: bool
         };
         let after = op(in_a, in_b);
         if before != after {
+            let mut shown = hit;
+            // The other list's end just before, which made no transition:
+            // taken after this one, it would have made this transition.
+            if let Some((p, p_from_a, s0a, s0b)) = prev
+                && p_from_a != take_a
+                && hit.t - p.t <= eps
+                && op(s0a, s0b) == before
+                && op(toggled((s0a, s0b), take_a).0, toggled((s0a, s0b), take_a).1) == before
+                && p.leaf < shown.leaf
+            {
+                shown = Hit { t: hit.t, ..p };
+            }
+            // The other list's end just after: taken before this one, it
+            // would have made this transition, and this one none.
+            let other = if take_a { next(b, j, in_b) } else { next(a, i, in_a) };
+            if let Some(n) = other
+                && n.t - hit.t <= eps
+                && n.leaf < shown.leaf
+            {
+                let first = toggled(was, !take_a);
+                let both = toggled((in_a, in_b), !take_a);
+                if op(first.0, first.1) == after && op(both.0, both.1) == after {
+                    let n = if take_a && flip_b { n.flipped() } else { n };
+                    shown = Hit { t: hit.t, ..n };
+                }
+            }
             if after {
-                start = Some(hit);
+                start = Some(shown);
             } else if let Some(s) = start.take() {
-                out.push_raw(Span::new(s, hit), eps);
+                out.push_raw(Span::new(s, shown), eps);
             }
         }
+        prev = Some((hit, take_a, was.0, was.1));
     }
     out.drop_short(eps);
     out

@@ -1619,3 +1619,46 @@ fn torus_far_away_and_tiny() {
         assert!(met >= 50, "only {met} rays met the model");
     }
 }
+
+// ---------------------------------------------------------------------------
+// Coincident faces that differ by a few ulps
+// ---------------------------------------------------------------------------
+
+/// `A ∩ A'` and `A ∪ A'`, where `A'` is `A` rotated in two steps instead
+/// of one (the same solid, its faces off by a few ulps): every span names
+/// the faces of the first copy, whichever copy's face rounding puts first,
+/// so the names do not flicker from ray to ray; and the volume, which
+/// compares those names between samples, finishes with its usual work.
+#[test]
+fn ulp_different_copies_report_one_copy_and_integrate() {
+    let cube = "Box(size: 1)";
+    let once = format!("Union(children: [{cube}], rotate_about: (axis: (1, 2, 3), angle: 37))");
+    let twice = format!(
+        "Union(children: [Union(children: [{cube}], rotate_about: (axis: (1, 2, 3), angle: 20))], \
+         rotate_about: (axis: (1, 2, 3), angle: 17))"
+    );
+    let single = solid(&once);
+    let reference = single.volume(1e-4);
+    for op in ["Intersection", "Union"] {
+        let s = solid(&format!("{op}(children: [{once}, {twice}])"));
+        let mut firsts = 0;
+        for ray in probe_rays(&s) {
+            let spans = s.spans(&ray, f64::NEG_INFINITY, f64::INFINITY);
+            for sp in spans.as_slice() {
+                assert_eq!((sp.enter.leaf, sp.exit.leaf), (0, 0), "{op}: a span names the second copy");
+                firsts += 1;
+            }
+        }
+        assert!(firsts > 100, "{op}: only {firsts} spans");
+        let v = s.volume(1e-4);
+        assert!((v.volume - 1.0).abs() <= v.error_bound, "{op}: {} ± {:e}", v.volume, v.error_bound);
+        // About the work of the single cube (it never finished before the
+        // tie rule: the names flickered, so every row looked like an edge).
+        assert!(
+            v.rays <= 3 * reference.rays,
+            "{op}: {} rays against {} for one cube",
+            v.rays,
+            reference.rays
+        );
+    }
+}
