@@ -55,6 +55,7 @@ pub mod model;
 pub mod query;
 pub mod ray;
 pub mod render;
+pub mod rng;
 pub mod scene;
 pub mod shape;
 pub mod span;

@@ -11,21 +11,7 @@ use raycsg::export::{pov::to_pov, scad::to_scad};
 use raycsg::load::{Format, load_model, load_scene, parse_model};
 use raycsg::model::{BoolOp, Model, ModelNode, NodeKind, Primitive};
 use raycsg::ray::Ray;
-
-/// A small deterministic generator (xorshift64*), for reproducible rays.
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn in_box(&mut self, lo: DVec3, hi: DVec3) -> DVec3 {
-        lo + (hi - lo) * DVec3::new(self.unit(), self.unit(), self.unit())
-    }
-}
+use raycsg::rng::Rng;
 
 /// Compares the span lists of `a` and `b` on `n` rays aimed at random
 /// points of `a`'s bounds from outside them: the same number of segments,

@@ -173,14 +173,8 @@ pub fn sphere_union(n: usize) -> Model {
     m.root = Some(root);
     let side = (n as f64).cbrt().ceil() as usize;
     let cell = 2.0 / side as f64;
-    let mut state = 0x2545_F491_4F6C_DD1Du64;
-    let mut rnd = || {
-        // xorshift64*: a fixed, reproducible sequence.
-        state ^= state >> 12;
-        state ^= state << 25;
-        state ^= state >> 27;
-        (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = crate::rng::Rng(0x2545_F491_4F6C_DD1D);
+    let mut rnd = || rng.unit();
     for k in 0..n {
         let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
         let c = DVec3::new(i as f64, j as f64, l as f64) * cell - DVec3::ONE

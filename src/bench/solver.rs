@@ -30,6 +30,7 @@ use twofloat::TwoFloat;
 use super::report::{Plot, Section, Series};
 use crate::error::Result;
 use crate::model::Primitive;
+use crate::rng::Rng;
 use crate::shape::quadratic::{naive_roots, roots};
 use crate::shape::{LocalSpan, Precision};
 use crate::tol::TANGENT_ULPS;
@@ -229,30 +230,6 @@ pub fn error(solver: Solver, case: &Case, reference: &[(TwoFloat, f64); 2]) -> O
         out.scaled = out.scaled.max(err / (u + kappa * ulp(m)));
     }
     Some(out)
-}
-
-/// A reproducible stream of uniform numbers in `[0, 1)` (xorshift64*).
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-
-    /// A unit vector, uniform on the sphere.
-    fn dir(&mut self) -> DVec3 {
-        let z = self.range(-1.0, 1.0);
-        let phi = self.range(0.0, std::f64::consts::TAU);
-        let s = (1.0 - z * z).sqrt();
-        DVec3::new(s * phi.cos(), s * phi.sin(), z)
-    }
 }
 
 /// A family of rays.

@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 use crate::load::{Format, parse_model};
 use crate::query::Class;
 use crate::ray::Ray;
+use crate::rng::Rng;
 use crate::tol::REL_MODEL;
 
 /// The thin shell's thickness, relative to its radius.
@@ -46,30 +47,6 @@ struct Case {
     /// A random local point near a coincident surface, before its offset,
     /// and the surface's normal there.
     probe: fn(&mut Rng) -> (DVec3, DVec3),
-}
-
-/// A reproducible generator (xorshift64*).
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn range(&mut self, a: f64, b: f64) -> f64 {
-        a + (b - a) * self.unit()
-    }
-    fn dir(&mut self) -> DVec3 {
-        loop {
-            let v = DVec3::new(self.range(-1.0, 1.0), self.range(-1.0, 1.0), self.range(-1.0, 1.0));
-            let l = v.length();
-            if l > 0.1 && l <= 1.0 {
-                return v / l;
-            }
-        }
-    }
 }
 
 /// `multmatrix(...)` of an affine map, numbers printed to round-trip.

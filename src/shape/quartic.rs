@@ -149,6 +149,7 @@ pub fn real_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::Rng;
     use twofloat::TwoFloat;
 
     /// `p(x)` and `p'(x)` in double-double arithmetic.
@@ -187,16 +188,6 @@ mod tests {
             c = next;
         }
         c
-    }
-
-    struct Rng(u64);
-    impl Rng {
-        fn unit(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-        }
     }
 
     #[test]
