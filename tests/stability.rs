@@ -566,6 +566,41 @@ fn spawned_rays_leave_a_torus_cleanly() {
     assert!(checked > 2_000, "only {checked} rays checked");
 }
 
+/// A 20 × 20 grid of rays, made by `ray` from points spaced 0.09 apart
+/// in [−0.9, 0.81]².
+fn grid_20x20(ray: impl Fn(f64, f64) -> Ray) -> Vec<Ray> {
+    (0..20)
+        .flat_map(|i| (0..20).map(move |j| (-0.9 + 0.09 * f64::from(i), -0.9 + 0.09 * f64::from(j))))
+        .map(|(x, y)| ray(x, y))
+        .collect()
+}
+
+/// Every ray of `rays` hits a surface facing the directional `light`
+/// (cosine above 0.5), and with `shadows` every such pixel is dark, without
+/// them every one is lit by exactly its Lambert cosine (white, diffuse 1).
+#[track_caller]
+fn assert_shadowed_exactly(tracer: &Tracer, rays: Vec<Ray>, light: DVec3, shadows: bool, what: &str) {
+    let (mut lit, mut dark) = (0, 0);
+    let mut scratch = Scratch::default();
+    for ray in &rays {
+        let (color, hit) = tracer.camera_ray(ray, &mut scratch, &mut RayCounts::default());
+        let Some(hit) = hit else { panic!("{what} is missed by {ray:?}") };
+        let cos = hit.normal.dot(-light);
+        assert!(cos > 0.5, "{what} faces the light: {cos}");
+        if color.x == 0.0 {
+            dark += 1;
+        } else if (color.x - cos).abs() <= 1e-9 {
+            lit += 1;
+        }
+    }
+    let n = rays.len();
+    if shadows {
+        assert_eq!((dark, lit), (n, 0), "{what}: light leaks in");
+    } else {
+        assert_eq!((dark, lit), (0, n), "{what}: not lit without shadows");
+    }
+}
+
 /// No light leaks through thin walls: inside a hollow box whose walls are
 /// 10⁻⁶ of its size thick, at every scale and far from the origin, the
 /// floor of the cavity lies in the shadow of its ceiling, pixel by pixel,
@@ -609,31 +644,11 @@ fn thin_walls_keep_the_light_out() {
             let tracer = Tracer::new(&scene, Shading::Whitted);
             let solid = &scene.objects[0].solid;
             let c = solid.bounds().center();
-            let (mut lit, mut dark) = (0, 0);
-            let mut scratch = Scratch::default();
             // From the cavity's centre, rays down to its floor (local z = −1 + wall).
-            for i in 0..20 {
-                for j in 0..20 {
-                    let local = DVec3::new(-0.9 + 0.09 * f64::from(i), -0.9 + 0.09 * f64::from(j), -1.0);
-                    let ray = Ray::new(c, world(local));
-                    let mut counts = RayCounts::default();
-                    let (color, hit) = tracer.camera_ray(&ray, &mut scratch, &mut counts);
-                    let hit = hit.expect("the floor is hit");
-                    let cos = hit.normal.dot(-light);
-                    assert!(cos > 0.5, "the floor faces the light: {cos}");
-                    if color.x == 0.0 {
-                        dark += 1;
-                    } else if (color.x - cos).abs() <= 1e-9 {
-                        lit += 1;
-                    }
-                }
-            }
-            let what = format!("scale {scale:e}, rotated {rot:?}, moved {shift:e}, shadows {shadows}");
-            if shadows {
-                assert_eq!((dark, lit), (400, 0), "{what}: light leaks onto the floor");
-            } else {
-                assert_eq!((dark, lit), (0, 400), "{what}: the floor is not lit without shadows");
-            }
+            let rays = grid_20x20(|x, y| Ray::new(c, world(DVec3::new(x, y, -1.0))));
+            let what =
+                format!("scale {scale:e}, rotated {rot:?}, moved {shift:e}, shadows {shadows}: the floor");
+            assert_shadowed_exactly(&tracer, rays, light, shadows, &what);
         }
     }
 }
@@ -687,35 +702,13 @@ fn light_does_not_leak_between_a_lid_and_its_block() {
             );
             let scene = Scene::build(parse_scene("lid.ron", &text, Format::Ron).unwrap()).unwrap();
             let tracer = Tracer::new(&scene, Shading::Whitted);
-            let (mut lit, mut dark) = (0, 0);
-            let mut scratch = Scratch::default();
             // From the middle of the gap, rays down to the block's top.
             let eye = world_point(DVec3::new(0.0, 0.0, gap / 2.0));
-            for i in 0..20 {
-                for j in 0..20 {
-                    let target =
-                        world_point(DVec3::new(-0.9 + 0.09 * f64::from(i), -0.9 + 0.09 * f64::from(j), 0.0));
-                    let ray = Ray::new(eye, target - eye);
-                    let mut counts = RayCounts::default();
-                    let (color, hit) = tracer.camera_ray(&ray, &mut scratch, &mut counts);
-                    let Some(hit) = hit else {
-                        panic!("the block's top is missed from {eye} towards {target}")
-                    };
-                    let cos = hit.normal.dot(-light);
-                    assert!(cos > 0.5, "the block's top faces the light: {cos}");
-                    if color.x == 0.0 {
-                        dark += 1;
-                    } else if (color.x - cos).abs() <= 1e-9 {
-                        lit += 1;
-                    }
-                }
-            }
-            let what = format!("scale {scale:e}, rotated {rot:?}, moved {shift:e}, shadows {shadows}");
-            if shadows {
-                assert_eq!((dark, lit), (400, 0), "{what}: light leaks under the lid");
-            } else {
-                assert_eq!((dark, lit), (0, 400), "{what}: the block is not lit without shadows");
-            }
+            let rays = grid_20x20(|x, y| Ray::new(eye, world_point(DVec3::new(x, y, 0.0)) - eye));
+            let what = format!(
+                "scale {scale:e}, rotated {rot:?}, moved {shift:e}, shadows {shadows}: the block's top"
+            );
+            assert_shadowed_exactly(&tracer, rays, light, shadows, &what);
         }
     }
 }
