@@ -219,13 +219,28 @@ pub struct Solid {
     source: String,
 }
 
-/// Reusable buffers for [`Solid::spans_with`].
+/// Reusable buffers for [`Solid::spans_with`] and [`Solid::first_crossing`].
 #[derive(Debug, Default)]
 pub struct Scratch {
     stack: Vec<Frame>,
     /// The children each open frame will visit, as a stack of ranges.
     cands: Vec<u32>,
     bvh_stack: Vec<u32>,
+    /// The BVH nodes that unions walking their BVH near to far have still
+    /// to open, each with where the ray enters its box; a stack of ranges,
+    /// one per such open frame.
+    bvh_work: Vec<(u32, f64)>,
+}
+
+/// What a classification must deliver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Want {
+    /// Every span within the window.
+    All,
+    /// At least the first span end after the window's start: unions with a
+    /// BVH open its nodes near to far and stop once their first end is
+    /// settled, and every node reports how far its answer is exact.
+    First,
 }
 
 #[derive(Debug)]
@@ -239,6 +254,12 @@ struct Frame {
     acc: SpanList,
     lo: f64,
     hi: f64,
+    /// `acc` is exact on `[lo, reach)`; infinite when it is exact on the
+    /// whole window (always, for [`Want::All`]).
+    reach: f64,
+    /// For a union walking its BVH near to far: where its range of
+    /// `Scratch::bvh_work` begins.
+    lazy: Option<u32>,
 }
 
 /// A node under construction: its children may still be spliced into its parent.
@@ -576,32 +597,69 @@ impl Solid {
 
     /// [`Solid::spans`] with reusable buffers.
     pub fn spans_with(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> SpanList {
-        let Some(root) = self.root else { return SpanList::new() };
+        self.walk(ray, lo, hi, Want::All, scratch).0
+    }
+
+    /// The first crossing of the solid's surface by `ray` after `lo`, and
+    /// whether the ray enters there: the first span end past `lo` that
+    /// [`Solid::spans_with`] over `[lo, hi]` gives, found without
+    /// classifying the rest of the ray. Unions open their BVH near to far
+    /// and stop once their first end is settled; when a boolean above them
+    /// removes that end, the walk goes on from where the answer was exact.
+    pub fn first_crossing(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> Option<(Hit, bool)> {
+        let mut from = lo;
+        loop {
+            let (spans, reach) = self.walk(ray, from, hi, Want::First, scratch);
+            // Ends before `from` are not exact on a later pass; the first
+            // pass found none in `[lo, from)`.
+            match first_end_after(&spans, lo, from) {
+                Some((hit, _)) if hit.t >= reach && reach < hi => {}
+                None if reach < hi => {}
+                found => return found,
+            }
+            // Exact only on [from, reach), with no end there: go on from
+            // `reach`, which lies past `from` (see `pull`).
+            from = reach;
+        }
+    }
+
+    /// Classifies `ray` over `[lo, hi]`: its spans, and how far they are
+    /// exact (`[lo, reach)`; infinite when they are exact on the window).
+    fn walk(&self, ray: &Ray, lo: f64, hi: f64, want: Want, scratch: &mut Scratch) -> (SpanList, f64) {
+        let Some(root) = self.root else { return (SpanList::new(), f64::INFINITY) };
         let eps = self.tol.for_ray(ray.origin);
         // A lone primitive needs no frames.
         if let Kind::Leaf(l) = self.nodes[root as usize].kind {
-            return match self.nodes[root as usize].bounds.clip(ray, lo, hi) {
+            let spans = match self.nodes[root as usize].bounds.clip(ray, lo, hi) {
                 Some((lo, hi)) => self.leaves[l as usize].spans(l, ray, lo, hi, eps),
                 None => SpanList::new(),
             };
+            return (spans, f64::INFINITY);
         }
         scratch.stack.clear();
         scratch.cands.clear();
-        // `value` carries a finished node's spans up to its parent frame.
-        let mut value = self.enter(root, ray, lo, hi, eps, scratch);
+        scratch.bvh_work.clear();
+        // `value` carries a finished node's spans, and how far they are
+        // exact, up to its parent frame.
+        let mut value = self.enter(root, ray, lo, hi, eps, want, scratch);
+        // How far `value` is exact: only a finished frame can stop short.
+        let mut reach = f64::INFINITY;
         loop {
             let Some(v) = value.take() else {
                 // A frame was pushed: descend into its next child.
                 let f = scratch.stack.last().expect("a frame was just pushed");
                 let child = scratch.cands[f.next as usize];
                 let (lo, hi) = (f.lo, f.hi);
-                value = self.enter(child, ray, lo, hi, eps, scratch);
+                value = self.enter(child, ray, lo, hi, eps, want, scratch);
                 continue;
             };
-            let Some(f) = scratch.stack.last_mut() else { return v };
+            let Some(f) = scratch.stack.last_mut() else { return (v, reach) };
+            let f: &mut Frame = f;
             let Kind::Bool(op) = self.nodes[f.node as usize].kind else {
                 unreachable!("only booleans push frames")
             };
+            f.reach = f.reach.min(reach);
+            reach = f64::INFINITY;
             let first = f.next == f.start;
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
                 f.acc = v;
@@ -617,28 +675,39 @@ impl Solid {
                 };
             }
             f.next += 1;
-            let done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
+            let mut done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
+            if done && let Some(base) = f.lazy {
+                let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
+                done = !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands);
+            }
             if done {
                 let mut f = scratch.stack.pop().expect("frame exists");
                 scratch.cands.truncate(f.start as usize);
+                if let Some(base) = f.lazy {
+                    scratch.bvh_work.truncate(base as usize);
+                }
                 if op == BoolOp::Union {
                     f.acc.regularize(eps);
                 }
+                reach = f.reach;
                 value = Some(f.acc);
             } else if op != BoolOp::Union {
-                // The result lies within the accumulated spans: later operands
-                // need only be classified there.
+                // The result lies within the accumulated spans, and is exact
+                // only before `reach`: later operands need only be
+                // classified there.
                 if let Some((a, b)) = f.acc.extent() {
                     f.lo = f.lo.max(a - eps);
-                    f.hi = f.hi.min(b + eps);
+                    f.hi = f.hi.min(b + eps).min(f.reach);
                 }
             }
         }
     }
 
-    /// Starts evaluating `node` over `[lo, hi]`: returns its spans at once
-    /// for a leaf, a bounding-box miss or a union none of whose children
-    /// the ray meets; otherwise pushes a frame and returns None.
+    /// Starts evaluating `node` over `[lo, hi]`: returns its spans (exact on
+    /// the whole window) at once for a leaf, a bounding-box miss or a union
+    /// none of whose children the ray meets; otherwise pushes a frame and
+    /// returns None.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     fn enter(
         &self,
@@ -647,6 +716,7 @@ impl Solid {
         lo: f64,
         hi: f64,
         eps: f64,
+        want: Want,
         scratch: &mut Scratch,
     ) -> Option<SpanList> {
         let node = &self.nodes[id as usize];
@@ -656,19 +726,40 @@ impl Solid {
         match node.kind {
             Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps)),
             Kind::Bool(_) => {
-                let start = scratch.cands.len();
+                let start = scratch.cands.len() as u32;
+                let mut frame = Frame {
+                    node: id,
+                    start,
+                    next: start,
+                    end: start,
+                    acc: SpanList::new(),
+                    lo,
+                    hi,
+                    reach: f64::INFINITY,
+                    lazy: None,
+                };
                 match node.bvh {
+                    Some(root) if want == Want::First && node.count >= 64 => {
+                        // Near to far: the root's box was clipped above.
+                        let base = scratch.bvh_work.len() as u32;
+                        scratch.bvh_work.push((root, lo));
+                        frame.lazy = Some(base);
+                        let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
+                        if !pull(&self.bvh, &self.bvh_items, &mut frame, base, ray, eps, work, cands) {
+                            scratch.bvh_work.truncate(base as usize);
+                            return Some(SpanList::new());
+                        }
+                    }
                     Some(root) => self.bvh_candidates(root, ray, lo, hi, scratch),
                     None => scratch.cands.extend_from_slice(
                         &self.children[node.first as usize..(node.first + node.count) as usize],
                     ),
                 }
-                let end = scratch.cands.len();
-                if end == start {
+                frame.end = scratch.cands.len() as u32;
+                if frame.end == start {
                     return Some(SpanList::new());
                 }
-                let (start, end) = (start as u32, end as u32);
-                scratch.stack.push(Frame { node: id, start, next: start, end, acc: SpanList::new(), lo, hi });
+                scratch.stack.push(frame);
                 None
             }
         }
@@ -709,6 +800,73 @@ impl Solid {
     pub fn normal(&self, ray: &Ray, hit: &Hit) -> DVec3 {
         let n = self.leaves[hit.leaf as usize].normal(ray.at(hit.t), hit.part);
         if hit.flip { -n } else { n }
+    }
+}
+
+/// The first end of `spans` past `lo` and not before `from`, and whether
+/// it is an entry.
+#[inline]
+fn first_end_after(spans: &SpanList, lo: f64, from: f64) -> Option<(Hit, bool)> {
+    spans.as_slice().iter().find_map(|s| {
+        if s.enter.t > lo && s.enter.t >= from {
+            Some((s.enter, true))
+        } else if s.exit.t > lo && s.exit.t >= from {
+            Some((s.exit, false))
+        } else {
+            None
+        }
+    })
+}
+
+/// For a union frame walking its BVH near to far (its work list is
+/// `work[base..]`): appends to `cands` the items of the
+/// nearest BVH leaf not yet opened and returns true; or returns false when
+/// none is left, or when the frame's first end past `lo` is settled: it lies
+/// before every box still to open (less twice `eps`, which fusion could
+/// move it by), and then the frame is exact only up to that margin.
+#[allow(clippy::too_many_arguments)]
+fn pull(
+    bvh: &[BvhNode],
+    items: &[u32],
+    f: &mut Frame,
+    base: u32,
+    ray: &Ray,
+    eps: f64,
+    work: &mut Vec<(u32, f64)>,
+    cands: &mut Vec<u32>,
+) -> bool {
+    let base = base as usize;
+    let mut sorted = false;
+    loop {
+        let Some((k, bound)) =
+            work[base..].iter().enumerate().map(|(k, w)| (k, w.1)).min_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            return false;
+        };
+        let settled = (bound - 2.0 * eps).min(f.reach);
+        if !f.acc.is_empty() {
+            if !sorted {
+                f.acc.regularize(eps);
+                sorted = true;
+            }
+            if f.acc.has_end_in(f.lo, settled) {
+                f.reach = settled;
+                return false;
+            }
+        }
+        let (node, _) = work.swap_remove(base + k);
+        let n = &bvh[node as usize];
+        if n.count == 0 {
+            for c in [n.first, n.first + 1] {
+                if let Some((t, _)) = bvh[c as usize].bounds.clip(ray, f.lo, f.hi) {
+                    work.push((c, t));
+                }
+            }
+        } else {
+            cands.extend_from_slice(&items[n.first as usize..(n.first + n.count) as usize]);
+            f.end = cands.len() as u32;
+            return true;
+        }
     }
 }
 

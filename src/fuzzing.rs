@@ -35,7 +35,7 @@ use std::fmt::Write as _;
 
 use glam::DVec3;
 
-use crate::csg::Solid;
+use crate::csg::{Scratch, Solid};
 use crate::error::Error;
 use crate::load::{Format, parse_model};
 use crate::mesh::read::{MAX_FILE_COORD, parse_obj, parse_off, parse_stl};
@@ -444,6 +444,46 @@ fn disagreement(a: &SpanList, b: &SpanList, sign: f64, lo: f64, hi: f64, margin:
         .find(|&t| inside(a, t) != inside(b, sign * t))
 }
 
+/// [`Solid::first_crossing`] over `[lo, hi]` finds the first end past `lo`
+/// of the full classification `full`, when it lies within the window; an
+/// end within `margin` of `lo` or `hi` may go either way.
+///
+/// # Panics
+/// If it does not.
+pub fn check_first_crossing(
+    solid: &Solid,
+    ray: &Ray,
+    full: &SpanList,
+    lo: f64,
+    hi: f64,
+    margin: f64,
+    ctx: &dyn Fn() -> String,
+) {
+    let ends = full.as_slice().iter().flat_map(|s| [(s.enter, true), (s.exit, false)]);
+    let mut ends = ends.filter(|(h, _)| h.t > lo);
+    let expected = ends.next();
+    if expected.is_some_and(|(h, _)| h.t < lo + margin) {
+        return;
+    }
+    let got = solid.first_crossing(ray, lo, hi, &mut Scratch::default());
+    match (expected, got) {
+        (Some((e, e_in)), Some((g, g_in))) if e.t <= hi - margin => assert!(
+            (e.t - g.t).abs() <= margin && e_in == g_in,
+            "first crossing in [{lo}, {hi}]: {g:?} (entering {g_in}), but the spans give {e:?} (entering {e_in}) {}",
+            ctx()
+        ),
+        (Some((e, _)), None) if e.t <= hi - margin => {
+            panic!("no first crossing in [{lo}, {hi}], but the spans give {e:?} {}", ctx())
+        }
+        (None | Some(_), Some((g, _))) => assert!(
+            g.t >= expected.map_or(hi, |(e, _)| e.t.min(hi)) - margin,
+            "first crossing {g:?} in [{lo}, {hi}], but the spans give {expected:?} {}",
+            ctx()
+        ),
+        _ => {}
+    }
+}
+
 fn check_ray(solid: &Solid, ray: &Ray, (lo, len): (f64, f64), text: &str) {
     let eps = solid.tolerance().for_ray(ray.origin);
     let margin = PROBE_MARGIN * eps;
@@ -480,6 +520,7 @@ fn check_ray(solid: &Solid, ray: &Ray, (lo, len): (f64, f64), text: &str) {
     if let Some(t) = disagreement(&full, &windowed, 1.0, lo, hi, margin) {
         panic!("window [{lo}, {hi}] changes the answer at t = {t}: {full:?} vs {windowed:?} {}", ctx());
     }
+    check_first_crossing(solid, ray, &full, lo, hi, margin, &ctx);
     // The reversed ray sees the same solid.
     let back = Ray::new(ray.origin, -ray.dir);
     let reversed = solid.spans(&back, f64::NEG_INFINITY, f64::INFINITY);

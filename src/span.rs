@@ -247,6 +247,20 @@ impl SpanList {
 
     /// Appends `other`'s spans without merging: the list is unsorted until
     /// [`SpanList::regularize`] runs (a union gathering its operands).
+    /// Whether a span end lies in `[lo, hi)`.
+    #[must_use]
+    pub fn has_end_in(&self, lo: f64, hi: f64) -> bool {
+        for s in &self.spans {
+            if s.enter.t >= hi {
+                return false;
+            }
+            if s.enter.t >= lo || (s.exit.t >= lo && s.exit.t < hi) {
+                return true;
+            }
+        }
+        false
+    }
+
     pub(crate) fn append_unsorted(&mut self, other: &Self) {
         self.spans.extend_from_slice(&other.spans);
     }

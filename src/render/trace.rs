@@ -278,16 +278,7 @@ impl<'s> Tracer<'s> {
             if self.bounds[k].clip(ray, 0.0, best_t).is_none() {
                 continue;
             }
-            let spans = o.solid.spans_with(ray, 0.0, best_t, scratch);
-            let crossing = spans.as_slice().iter().find_map(|s| {
-                if s.enter.t > 0.0 {
-                    Some((s.enter, true))
-                } else if s.exit.t > 0.0 {
-                    Some((s.exit, false))
-                } else {
-                    None
-                }
-            });
+            let crossing = o.solid.first_crossing(ray, 0.0, best_t, scratch);
             // Faces of two objects within the tolerance of each other are
             // one face: the ray enters the next object there, so an entry
             // beats an exit (glass standing on a floor shows the floor, and
@@ -417,6 +408,16 @@ impl<'s> Tracer<'s> {
             }
             if self.bounds[k].clip(&ray, 0.0, dist).is_none() {
                 continue;
+            }
+            // The first crossing decides, unless it transmits: then every
+            // span along the way passes its share.
+            match o.solid.first_crossing(&ray, 0.0, dist, scratch) {
+                Some((hit, _)) if hit.t < dist => {
+                    if self.scene.material(self.material_ref(k, &hit)).transmit <= 0.0 {
+                        return 0.0;
+                    }
+                }
+                _ => continue,
             }
             for s in o.solid.spans_with(&ray, 0.0, dist, scratch).as_slice() {
                 if s.exit.t <= 0.0 || s.enter.t >= dist {
