@@ -200,6 +200,10 @@ struct BvhNode {
 /// Unions with at least this many children get a BVH; below it, testing
 /// every child's box is as fast.
 const BVH_MIN_CHILDREN: usize = 6;
+/// Unions with at least this many children open their BVH near to far for
+/// a first crossing; below it, gathering every child the ray meets at once
+/// costs less (measured on bench1's ring of 20 spheres).
+const LAZY_BVH_MIN_CHILDREN: usize = 64;
 /// Items per BVH leaf.
 const BVH_LEAF_SIZE: usize = 2;
 
@@ -739,7 +743,7 @@ impl Solid {
                     lazy: None,
                 };
                 match node.bvh {
-                    Some(root) if want == Want::First && node.count >= 64 => {
+                    Some(root) if want == Want::First && node.count as usize >= LAZY_BVH_MIN_CHILDREN => {
                         // Near to far: the root's box was clipped above.
                         let base = scratch.bvh_work.len() as u32;
                         scratch.bvh_work.push((root, lo));
