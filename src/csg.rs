@@ -667,6 +667,12 @@ impl Solid {
             let first = f.next == f.start;
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
                 f.acc = v;
+            } else if op == BoolOp::Union && f.lazy.is_some() {
+                // Kept merged, to see when the first end is settled; few
+                // children are visited before it is.
+                if !v.is_empty() {
+                    f.acc = f.acc.union(&v, eps);
+                }
             } else if op == BoolOp::Union {
                 // Gathered unsorted and merged once when the union completes:
                 // folding pairwise would be quadratic in the children hit.
@@ -822,12 +828,16 @@ fn first_end_after(spans: &SpanList, lo: f64, from: f64) -> Option<(Hit, bool)> 
     })
 }
 
-/// For a union frame walking its BVH near to far (its work list is
-/// `work[base..]`): appends to `cands` the items of the
-/// nearest BVH leaf not yet opened and returns true; or returns false when
-/// none is left, or when the frame's first end past `lo` is settled: it lies
-/// before every box still to open (less twice `eps`, which fusion could
-/// move it by), and then the frame is exact only up to that margin.
+/// For a union frame walking its BVH near to far (its stack of BVH nodes
+/// to open, each with where the ray enters its box, is `work[base..]`):
+/// appends to `cands` the items of the next BVH leaf the ray meets and
+/// returns true, or returns false when none is left to open.
+///
+/// Once the frame's spans have an end `e` past `lo`, a node whose box the
+/// ray enters beyond `e + 2 eps` cannot move it (spans lie in their boxes,
+/// and fusion moves ends by less than `eps`): it is not opened, and the
+/// frame is exact only up to `2 eps` before that box. Nearer children are
+/// pushed last, so they are opened first.
 #[allow(clippy::too_many_arguments)]
 fn pull(
     bvh: &[BvhNode],
@@ -840,38 +850,32 @@ fn pull(
     cands: &mut Vec<u32>,
 ) -> bool {
     let base = base as usize;
-    let mut sorted = false;
-    loop {
-        let Some((k, bound)) =
-            work[base..].iter().enumerate().map(|(k, w)| (k, w.1)).min_by(|a, b| a.1.total_cmp(&b.1))
-        else {
-            return false;
-        };
-        let settled = (bound - 2.0 * eps).min(f.reach);
-        if !f.acc.is_empty() {
-            if !sorted {
-                f.acc.regularize(eps);
-                sorted = true;
-            }
-            if f.acc.has_end_in(f.lo, settled) {
-                f.reach = settled;
-                return false;
-            }
+    let settled = f.acc.first_end_from(f.lo).map_or(f64::INFINITY, |e| e + 2.0 * eps);
+    while work.len() > base {
+        let (node, t) = work.pop().expect("the range is not empty");
+        if t > settled {
+            f.reach = f.reach.min(t - 2.0 * eps);
+            continue;
         }
-        let (node, _) = work.swap_remove(base + k);
         let n = &bvh[node as usize];
-        if n.count == 0 {
-            for c in [n.first, n.first + 1] {
-                if let Some((t, _)) = bvh[c as usize].bounds.clip(ray, f.lo, f.hi) {
-                    work.push((c, t));
-                }
-            }
-        } else {
+        if n.count > 0 {
             cands.extend_from_slice(&items[n.first as usize..(n.first + n.count) as usize]);
             f.end = cands.len() as u32;
             return true;
         }
+        let a = bvh[n.first as usize].bounds.clip(ray, f.lo, f.hi).map(|(t, _)| (n.first, t));
+        let b = bvh[n.first as usize + 1].bounds.clip(ray, f.lo, f.hi).map(|(t, _)| (n.first + 1, t));
+        match (a, b) {
+            (Some(a), Some(b)) => {
+                let (near, far) = if a.1 <= b.1 { (a, b) } else { (b, a) };
+                work.push(far);
+                work.push(near);
+            }
+            (Some(x), None) | (None, Some(x)) => work.push(x),
+            (None, None) => {}
+        }
     }
+    false
 }
 
 /// The boolean operator of a model node, if it is one.

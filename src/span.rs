@@ -247,18 +247,18 @@ impl SpanList {
 
     /// Appends `other`'s spans without merging: the list is unsorted until
     /// [`SpanList::regularize`] runs (a union gathering its operands).
-    /// Whether a span end lies in `[lo, hi)`.
+    /// The first span end at or after `lo`.
     #[must_use]
-    pub fn has_end_in(&self, lo: f64, hi: f64) -> bool {
-        for s in &self.spans {
-            if s.enter.t >= hi {
-                return false;
+    pub fn first_end_from(&self, lo: f64) -> Option<f64> {
+        self.spans.iter().find_map(|s| {
+            if s.enter.t >= lo {
+                Some(s.enter.t)
+            } else if s.exit.t >= lo {
+                Some(s.exit.t)
+            } else {
+                None
             }
-            if s.enter.t >= lo || (s.exit.t >= lo && s.exit.t < hi) {
-                return true;
-            }
-        }
-        false
+        })
     }
 
     pub(crate) fn append_unsorted(&mut self, other: &Self) {
