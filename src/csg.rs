@@ -200,10 +200,6 @@ struct BvhNode {
 /// Unions with at least this many children get a BVH; below it, testing
 /// every child's box is as fast.
 const BVH_MIN_CHILDREN: usize = 6;
-/// Unions with at least this many children open their BVH near to far for
-/// a first crossing; below it, gathering every child the ray meets at once
-/// costs less (measured on bench1's ring of 20 spheres).
-const LAZY_BVH_MIN_CHILDREN: usize = 64;
 /// Items per BVH leaf.
 const BVH_LEAF_SIZE: usize = 2;
 
@@ -611,6 +607,20 @@ impl Solid {
     /// and stop once their first end is settled; when a boolean above them
     /// removes that end, the walk goes on from where the answer was exact.
     pub fn first_crossing(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> Option<(Hit, bool)> {
+        // A lone convex primitive: its one span, without a list.
+        if let Some(root) = self.root
+            && let Kind::Leaf(l) = self.nodes[root as usize].kind
+            && self.leaves[l as usize].prim.is_convex()
+        {
+            let (lo_box, hi_box) = self.nodes[root as usize].bounds.clip(ray, lo, hi)?;
+            let eps = self.tol.for_ray(ray.origin);
+            let s = self.leaves[l as usize].span(l, ray, lo_box, hi_box, eps)?;
+            return if s.enter.t > lo {
+                Some((s.enter, true))
+            } else {
+                (s.exit.t > lo).then_some((s.exit, false))
+            };
+        }
         let mut from = lo;
         loop {
             let (spans, reach) = self.walk(ray, from, hi, Want::First, scratch);
@@ -749,7 +759,7 @@ impl Solid {
                     lazy: None,
                 };
                 match node.bvh {
-                    Some(root) if want == Want::First && node.count as usize >= LAZY_BVH_MIN_CHILDREN => {
+                    Some(root) if want == Want::First => {
                         // Near to far: the root's box was clipped above.
                         let base = scratch.bvh_work.len() as u32;
                         scratch.bvh_work.push((root, lo));
