@@ -18,7 +18,7 @@ use crate::mesh::trimesh::TriMesh;
 use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
 use crate::shape::Precision;
-use crate::span::{Hit, Part, Span, SpanList};
+use crate::span::{Hit, INLINE_SPANS, Part, Span, SpanList};
 use crate::tol::{MAX_COORD, MAX_REL_MODEL, MIN_SIZE, REL_MODEL, TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
 
@@ -230,6 +230,35 @@ pub struct Scratch {
     /// to open, each with where the ray enters its box; a stack of ranges,
     /// one per such open frame.
     bvh_work: Vec<(u32, f64)>,
+    /// Span lists that outgrew their inline room, emptied for reuse: after
+    /// the first rays, classification allocates nothing.
+    spare: Vec<SpanList>,
+}
+
+impl Scratch {
+    /// Hands back a list that [`Solid::spans_with`] returned, so that its
+    /// buffer (if it outgrew its inline room) serves later rays instead of
+    /// being freed: a caller that does this allocates nothing per ray.
+    pub fn recycle(&mut self, list: SpanList) {
+        give_spare(&mut self.spare, list);
+    }
+}
+
+/// At most this many spilled span lists are kept for reuse (a walk holds
+/// about two per open frame).
+const MAX_SPARE_LISTS: usize = 64;
+
+/// A list to write into: a spare one with its buffer, or a new one.
+fn take_spare(spare: &mut Vec<SpanList>) -> SpanList {
+    spare.pop().unwrap_or_default()
+}
+
+/// Keeps `list`'s buffer for reuse if it is on the heap.
+fn give_spare(spare: &mut Vec<SpanList>, mut list: SpanList) {
+    if list.spilled() && spare.len() < MAX_SPARE_LISTS {
+        list.clear();
+        spare.push(list);
+    }
 }
 
 /// What a classification must deliver.
@@ -626,7 +655,9 @@ impl Solid {
             let (spans, reach) = self.walk(ray, from, hi, Want::First, scratch);
             // Ends before `from` are not exact on a later pass; the first
             // pass found none in `[lo, from)`.
-            match first_end_after(&spans, lo, from) {
+            let found = first_end_after(&spans, lo, from);
+            give_spare(&mut scratch.spare, spans);
+            match found {
                 Some((hit, _)) if hit.t >= reach && reach < hi => {}
                 None if reach < hi => {}
                 found => return found,
@@ -675,24 +706,29 @@ impl Solid {
             f.reach = f.reach.min(reach);
             reach = f64::INFINITY;
             let first = f.next == f.start;
+            let spare = &mut scratch.spare;
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
-                f.acc = v;
-            } else if op == BoolOp::Union && f.lazy.is_some() {
-                // Kept merged, to see when the first end is settled; few
-                // children are visited before it is.
-                if !v.is_empty() {
-                    f.acc = f.acc.union(&v, eps);
-                }
-            } else if op == BoolOp::Union {
+                give_spare(spare, std::mem::replace(&mut f.acc, v));
+            } else if op == BoolOp::Union && f.lazy.is_none() {
                 // Gathered unsorted and merged once when the union completes:
                 // folding pairwise would be quadratic in the children hit.
+                if !f.acc.spilled() && f.acc.len() + v.len() > INLINE_SPANS {
+                    let mut room = take_spare(spare);
+                    room.append_unsorted(&f.acc);
+                    give_spare(spare, std::mem::replace(&mut f.acc, room));
+                }
                 f.acc.append_unsorted(&v);
-            } else if !v.is_empty() || op == BoolOp::Intersection {
-                f.acc = match op {
-                    BoolOp::Union => f.acc.union(&v, eps),
-                    BoolOp::Intersection => f.acc.intersection(&v, eps),
-                    BoolOp::Difference => f.acc.difference(&v, eps),
-                };
+                give_spare(spare, v);
+            } else {
+                if !v.is_empty() || op == BoolOp::Intersection {
+                    // A lazy union keeps its spans merged, to see when its
+                    // first end is settled (few children are visited
+                    // before it is).
+                    let mut out = take_spare(spare);
+                    f.acc.combine_into(&v, op, eps, &mut out);
+                    give_spare(spare, std::mem::replace(&mut f.acc, out));
+                }
+                give_spare(spare, v);
             }
             f.next += 1;
             let mut done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());

@@ -129,7 +129,11 @@ impl Span {
 }
 
 /// Storage for spans: a few inline, more on the heap.
-pub type SpanVec = SmallVec<[Span; 2]>;
+pub type SpanVec = SmallVec<[Span; INLINE_SPANS]>;
+
+/// Spans a [`SpanList`] holds without a heap buffer: a convex primitive's
+/// one, or a torus's two.
+pub const INLINE_SPANS: usize = 2;
 
 /// A sorted, disjoint list of spans, regularized at a tolerance: no gap and
 /// no span is shorter than the tolerance it was built with.
@@ -226,27 +230,13 @@ impl SpanList {
     /// reported does not flicker with rounding from ray to ray.
     fn push_raw(&mut self, s: Span, eps: f64) {
         if let Some(last) = self.spans.last_mut()
-            && s.enter.t - last.exit.t <= eps
+            && merge(last, s, eps)
         {
-            if (s.enter.t - last.enter.t).abs() <= eps && s.enter.leaf < last.enter.leaf {
-                last.enter = Hit { t: last.enter.t.min(s.enter.t), ..s.enter };
-            }
-            if (s.exit.t - last.exit.t).abs() <= eps {
-                let t = last.exit.t.max(s.exit.t);
-                if s.exit.leaf < last.exit.leaf {
-                    last.exit = s.exit;
-                }
-                last.exit.t = t;
-            } else if s.exit.t > last.exit.t {
-                last.exit = s.exit;
-            }
             return;
         }
         self.spans.push(s);
     }
 
-    /// Appends `other`'s spans without merging: the list is unsorted until
-    /// [`SpanList::regularize`] runs (a union gathering its operands).
     /// The first span end at or after `lo`.
     #[must_use]
     pub fn first_end_from(&self, lo: f64) -> Option<f64> {
@@ -261,6 +251,8 @@ impl SpanList {
         })
     }
 
+    /// Appends `other`'s spans without merging: the list is unsorted until
+    /// [`SpanList::regularize`] runs (a union gathering its operands).
     pub(crate) fn append_unsorted(&mut self, other: &Self) {
         self.spans.extend_from_slice(&other.spans);
     }
@@ -271,12 +263,61 @@ impl SpanList {
         if self.spans.windows(2).all(|w| w[1].enter.t - w[0].exit.t > eps) {
             return;
         }
-        let mut raw = std::mem::take(&mut self.spans);
-        raw.sort_by(|a, b| a.enter.t.total_cmp(&b.enter.t));
-        for s in raw {
-            self.push_raw(s, eps);
+        // In place, so that a buffer taken from a pool is kept, and without
+        // the buffer a stable sort allocates for long lists (the order of
+        // spans entering at the same t is made total instead).
+        self.spans.sort_unstable_by(|a, b| {
+            a.enter
+                .t
+                .total_cmp(&b.enter.t)
+                .then(a.enter.leaf.cmp(&b.enter.leaf))
+                .then(a.exit.t.total_cmp(&b.exit.t))
+        });
+        let mut kept = 0;
+        for k in 0..self.spans.len() {
+            let s = self.spans[k];
+            if kept > 0 && merge(&mut self.spans[kept - 1], s, eps) {
+                continue;
+            }
+            self.spans[kept] = s;
+            kept += 1;
         }
+        self.spans.truncate(kept);
         self.drop_short(eps);
+    }
+
+    /// Whether the spans live on the heap (more than fit inline).
+    pub(crate) fn spilled(&self) -> bool {
+        self.spans.spilled()
+    }
+
+    /// Empties the list, keeping its buffer.
+    pub(crate) fn clear(&mut self) {
+        self.spans.clear();
+    }
+
+    /// `self op other` written into `out` (emptied first, its buffer kept):
+    /// [`SpanList::union`], [`SpanList::intersection`] or
+    /// [`SpanList::difference`] without a new buffer.
+    pub(crate) fn combine_into(&self, other: &Self, op: crate::model::BoolOp, eps: f64, out: &mut Self) {
+        use crate::model::BoolOp;
+        out.clear();
+        let copy = match op {
+            BoolOp::Union if other.is_empty() => Some(self),
+            BoolOp::Union if self.is_empty() => Some(other),
+            BoolOp::Intersection if self.is_empty() || other.is_empty() => return,
+            BoolOp::Difference if self.is_empty() || other.is_empty() => Some(self),
+            _ => None,
+        };
+        if let Some(list) = copy {
+            out.spans.extend_from_slice(&list.spans);
+            return;
+        }
+        match op {
+            BoolOp::Union => combine(&self.spans, &other.spans, |a, b| a || b, false, eps, out),
+            BoolOp::Intersection => combine(&self.spans, &other.spans, |a, b| a && b, false, eps, out),
+            BoolOp::Difference => combine(&self.spans, &other.spans, |a, b| a && !b, true, eps, out),
+        }
     }
 
     fn drop_short(&mut self, eps: f64) {
@@ -292,7 +333,9 @@ impl SpanList {
         if self.is_empty() {
             return other.clone();
         }
-        combine(&self.spans, &other.spans, |a, b| a || b, false, eps)
+        let mut out = Self::new();
+        combine(&self.spans, &other.spans, |a, b| a || b, false, eps, &mut out);
+        out
     }
 
     /// The intersection, regularized at `eps`.
@@ -301,7 +344,9 @@ impl SpanList {
         if self.is_empty() || other.is_empty() {
             return Self::new();
         }
-        combine(&self.spans, &other.spans, |a, b| a && b, false, eps)
+        let mut out = Self::new();
+        combine(&self.spans, &other.spans, |a, b| a && b, false, eps, &mut out);
+        out
     }
 
     /// The difference `self − other`, regularized at `eps`. Ends that come
@@ -312,7 +357,9 @@ impl SpanList {
         if self.is_empty() || other.is_empty() {
             return self.clone();
         }
-        combine(&self.spans, &other.spans, |a, b| a && !b, true, eps)
+        let mut out = Self::new();
+        combine(&self.spans, &other.spans, |a, b| a && !b, true, eps, &mut out);
+        out
     }
 
     /// Keeps only the spans that reach into `[lo, hi]` (ends outside the
@@ -333,8 +380,15 @@ impl SpanList {
 /// `t` of the transition: which of two coincident faces a span names then
 /// does not flicker from ray to ray (the volume integration compares those
 /// names between samples, and the renderer shows their materials).
-fn combine(a: &[Span], b: &[Span], op: impl Fn(bool, bool) -> bool, flip_b: bool, eps: f64) -> SpanList {
-    let mut out = SpanList::new();
+/// The result is appended to `out`.
+fn combine(
+    a: &[Span],
+    b: &[Span],
+    op: impl Fn(bool, bool) -> bool,
+    flip_b: bool,
+    eps: f64,
+    out: &mut SpanList,
+) {
     let (mut i, mut j) = (0, 0);
     let (mut in_a, mut in_b) = (false, false);
     let mut start: Option<Hit> = None;
@@ -411,7 +465,29 @@ fn combine(a: &[Span], b: &[Span], op: impl Fn(bool, bool) -> bool, flip_b: bool
         prev = Some((hit, take_a, was.0, was.1));
     }
     out.drop_short(eps);
-    out
+}
+
+/// Merges `s` into `last` if the gap between them is within `eps` (they
+/// are in order of entry); returns whether it did. Coincident ends (within
+/// `eps`) report the lower leaf index, so that which of two coincident
+/// faces is reported does not flicker with rounding from ray to ray.
+fn merge(last: &mut Span, s: Span, eps: f64) -> bool {
+    if s.enter.t - last.exit.t > eps {
+        return false;
+    }
+    if (s.enter.t - last.enter.t).abs() <= eps && s.enter.leaf < last.enter.leaf {
+        last.enter = Hit { t: last.enter.t.min(s.enter.t), ..s.enter };
+    }
+    if (s.exit.t - last.exit.t).abs() <= eps {
+        let t = last.exit.t.max(s.exit.t);
+        if s.exit.leaf < last.exit.leaf {
+            last.exit = s.exit;
+        }
+        last.exit.t = t;
+    } else if s.exit.t > last.exit.t {
+        last.exit = s.exit;
+    }
+    true
 }
 
 #[cfg(test)]

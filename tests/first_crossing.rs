@@ -5,6 +5,8 @@
 
 mod common;
 
+use std::f64::consts::FRAC_PI_2;
+
 use common::{Tree, direction, leaf_placement, node_placement, op, shape, snapped_placement, snapped_shape};
 use glam::{DAffine3, DVec3};
 use proptest::prelude::*;
@@ -74,7 +76,9 @@ proptest! {
 fn drilled(n: usize) -> Model {
     let spheres = sphere_union(n);
     let mut cutters = Vec::new();
-    for rotate in [DAffine3::IDENTITY, DAffine3::from_rotation_x(1.5708), DAffine3::from_rotation_y(1.5708)] {
+    for rotate in
+        [DAffine3::IDENTITY, DAffine3::from_rotation_x(FRAC_PI_2), DAffine3::from_rotation_y(FRAC_PI_2)]
+    {
         let c = common::leaf(
             Primitive::cylinder(3.0, 0.35, true).expect("valid cylinder"),
             rotate * DAffine3::from_translation(DVec3::new(0.1, -0.2, 0.0)),

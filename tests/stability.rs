@@ -346,7 +346,7 @@ fn icosahedron_off() -> String {
         }
     }
     assert_eq!(faces.len(), 20);
-    let mut text = format!("OFF\n12 20 0\n");
+    let mut text = "OFF\n12 20 0\n".to_string();
     for q in &v {
         text += &format!("{:?} {:?} {:?}\n", q[0], q[1], q[2]);
     }

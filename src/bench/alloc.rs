@@ -2,8 +2,9 @@
 //! were live since the last reset. The `raycsg` binary installs it, so that
 //! `raycsg bench` can report what a model costs in memory exactly and
 //! repeatably (unlike the resident set, which depends on the system
-//! allocator's caching). It adds two relaxed atomic operations to each
-//! allocation.
+//! allocator's caching), and how many allocations were made (tests check
+//! that classifying rays makes none). It adds three relaxed atomic
+//! operations to each allocation.
 //!
 //! A program that does not install it reads zeros: see [`installed`].
 
@@ -17,8 +18,10 @@ pub struct Counting;
 static LIVE: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
 static USED: AtomicBool = AtomicBool::new(false);
+static COUNT: AtomicUsize = AtomicUsize::new(0);
 
 fn grew(by: usize) {
+    COUNT.fetch_add(1, Ordering::Relaxed);
     let now = LIVE.fetch_add(by, Ordering::Relaxed) + by;
     PEAK.fetch_max(now, Ordering::Relaxed);
 }
@@ -83,6 +86,12 @@ pub fn live() -> usize {
 #[must_use]
 pub fn peak() -> usize {
     PEAK.load(Ordering::Relaxed)
+}
+
+/// How many allocations and reallocations were made so far.
+#[must_use]
+pub fn count() -> usize {
+    COUNT.load(Ordering::Relaxed)
 }
 
 /// Starts a new peak at the bytes live now.

@@ -311,7 +311,8 @@ fn measure<'c>(
         let probes: Vec<(DVec3, bool)> = (0..n_probes)
             .map(|k| {
                 let (p, n) = (c.probe)(&mut rng);
-                let off = OFFSETS[k % OFFSETS.len()] * if k / OFFSETS.len() % 2 == 0 { 1.0 } else { -1.0 };
+                let off = OFFSETS[k % OFFSETS.len()]
+                    * if (k / OFFSETS.len()).is_multiple_of(2) { 1.0 } else { -1.0 };
                 let local = p + n * off;
                 (c.world_from_local.transform_point3(local), (c.inside)(local))
             })

@@ -419,17 +419,20 @@ impl<'s> Tracer<'s> {
                 }
                 _ => continue,
             }
-            for s in o.solid.spans_with(&ray, 0.0, dist, scratch).as_slice() {
+            let spans = o.solid.spans_with(&ray, 0.0, dist, scratch);
+            for s in spans.as_slice() {
                 if s.exit.t <= 0.0 || s.enter.t >= dist {
                     continue;
                 }
                 let hit = if s.enter.t > 0.0 { s.enter } else { s.exit };
                 let transmit = self.scene.material(self.material_ref(k, &hit)).transmit;
                 if transmit <= 0.0 {
+                    scratch.recycle(spans);
                     return 0.0;
                 }
                 pass *= transmit;
             }
+            scratch.recycle(spans);
         }
         pass
     }
@@ -441,10 +444,11 @@ impl<'s> Tracer<'s> {
             if k == object || !o.solid.bounds().contains(ray.at(t)) {
                 continue;
             }
-            for s in o.solid.spans_with(ray, t, t, scratch).as_slice() {
-                if s.enter.t < t && t < s.exit.t {
-                    return self.scene.material(self.material_ref(k, &s.enter)).ior;
-                }
+            let spans = o.solid.spans_with(ray, t, t, scratch);
+            let inside = spans.as_slice().iter().find(|s| s.enter.t < t && t < s.exit.t).map(|s| s.enter);
+            scratch.recycle(spans);
+            if let Some(enter) = inside {
+                return self.scene.material(self.material_ref(k, &enter)).ior;
             }
         }
         1.0
