@@ -81,8 +81,8 @@ impl Texture {
     pub fn color(&self, uv: DVec2) -> DVec3 {
         match self {
             Self::Checker { a, b } => {
-                // Parity of ⌊u⌋ + ⌊v⌋ (saturating casts are exact far below 2⁶³).
-                if ((uv.x.floor() as i64).wrapping_add(uv.y.floor() as i64) & 1) == 0 { *a } else { *b }
+                // Parity of ⌊u⌋ + ⌊v⌋ (exact far below 2⁶³).
+                if (floor_i64(uv.x).wrapping_add(floor_i64(uv.y)) & 1) == 0 { *a } else { *b }
             }
             Self::Stripes { a, b } => {
                 if uv.x - uv.x.floor() < 0.5 {
@@ -94,6 +94,19 @@ impl Texture {
             Self::Image(img) => img.sample(uv),
         }
     }
+}
+
+/// `x.floor() as i64` (saturating, and 0 for NaN) without a call to `floor`,
+/// which the baseline x86-64 target has no instruction for: the cast
+/// truncates towards zero, which is the floor except for negative
+/// non-integers, one above it. The truncated value converts back exactly
+/// (below 2⁵³ every integer is a double; above, `x` is an integer itself), so
+/// comparing it with `x` finds those.
+#[must_use]
+#[inline]
+pub fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x { t.saturating_sub(1) } else { t }
 }
 
 /// An image in linear RGB, sampled with bilinear filtering.
@@ -172,6 +185,20 @@ pub fn linear_to_srgb(c: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_i64_is_the_saturating_floor() {
+        let mut values = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, f64::MIN_POSITIVE];
+        for e in [0.5, 1.0, 2.0, 2f64.powi(52), 2f64.powi(53), 2f64.powi(62), 2f64.powi(63), 1e300] {
+            for x in [e, e.next_up(), e.next_down(), e + 0.5, 3.0 * e] {
+                values.extend([x, -x]);
+            }
+        }
+        values.extend((-4000..4000).map(|k| f64::from(k) / 997.0));
+        for x in values {
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
+        }
+    }
 
     #[test]
     fn srgb_round_trips() {
