@@ -26,42 +26,60 @@ pub struct DepthRange {
 /// The colour image as 8-bit sRGB, rows from the top.
 #[must_use]
 pub fn srgb8(frame: &Frame) -> Vec<u8> {
-    frame.color.iter().flat_map(|c| c.to_array().map(srgb_code)).collect()
+    let table = SrgbTable::get();
+    let mut out = Vec::with_capacity(3 * frame.color.len());
+    for c in &frame.color {
+        out.extend(c.to_array().map(|x| table.code(x)));
+    }
+    out
 }
 
 /// Buckets of the linear range `[0, 1]` in the table that starts the code search.
 const SRGB_BUCKETS: usize = 4096;
 
-/// `round(255 · sRGB(x))` for linear `x`, clamped to `[0, 255]`, without a
-/// `powf`: code k+1 starts at the linear value of (k + ½)/255, so the code
-/// is the number of those thresholds at or below `x`. A table over 4096
-/// buckets gives the code at each bucket's start; at most one threshold
-/// falls inside a bucket (the curve's steepest slope is 12.92 · 255 / 4096
-/// < 1 code per bucket), so one more comparison finishes it.
-fn srgb_code(x: f64) -> u8 {
-    struct Tables {
-        steps: [f64; 255],
-        start: Vec<u8>,
+/// The thresholds of the 8-bit sRGB encoding in linear space, and where
+/// the search for a code starts in each bucket of `[0, 1]`.
+struct SrgbTable {
+    /// `steps[k]` is the linear value of (k + ½)/255, where code k+1
+    /// starts; `steps[255]` is infinite, so that no code passes 255.
+    steps: [f64; 256],
+    /// The code at the start of each bucket: the number of thresholds at
+    /// or below it.
+    start: [u8; SRGB_BUCKETS],
+}
+
+impl SrgbTable {
+    /// The table, built on first use.
+    fn get() -> &'static Self {
+        static TABLE: std::sync::OnceLock<SrgbTable> = std::sync::OnceLock::new();
+        TABLE.get_or_init(|| {
+            let steps: [f64; 256] = std::array::from_fn(|k| {
+                if k < 255 { srgb_to_linear((k as f64 + 0.5) / 255.0) } else { f64::INFINITY }
+            });
+            let start = std::array::from_fn(|i| {
+                steps.partition_point(|&s| s <= i as f64 / SRGB_BUCKETS as f64) as u8
+            });
+            Self { steps, start }
+        })
     }
-    static TABLES: std::sync::OnceLock<Tables> = std::sync::OnceLock::new();
-    let t = TABLES.get_or_init(|| {
-        let steps: [f64; 255] = std::array::from_fn(|k| srgb_to_linear((k as f64 + 0.5) / 255.0));
-        let start = (0..SRGB_BUCKETS)
-            .map(|i| steps.partition_point(|&s| s <= i as f64 / SRGB_BUCKETS as f64) as u8)
-            .collect();
-        Tables { steps, start }
-    });
-    if !(x > 0.0) {
-        return 0;
+
+    /// `round(255 · sRGB(x))` for linear `x`, clamped to `[0, 255]`, without
+    /// a `powf`: the code is the number of thresholds at or below `x`. At
+    /// most one threshold falls inside a bucket (the curve's steepest slope
+    /// is 12.92 · 255 / 4096 < 1 code per bucket), so one comparison past
+    /// the bucket's start finishes it. (`x · 4096` is exact, so `x` lies in
+    /// the bucket its index names.)
+    #[inline]
+    fn code(&self, x: f64) -> u8 {
+        if !(x > 0.0) {
+            return 0;
+        }
+        if x >= 1.0 {
+            return 255;
+        }
+        let k = self.start[(x * SRGB_BUCKETS as f64) as u32 as usize];
+        k + u8::from(self.steps[usize::from(k)] <= x)
     }
-    if x >= 1.0 {
-        return 255;
-    }
-    let mut k = t.start[(x * SRGB_BUCKETS as f64) as usize] as usize;
-    while k < 255 && t.steps[k] <= x {
-        k += 1;
-    }
-    k as u8
 }
 
 /// Writes the colour image as a PNG, under a temporary name until
@@ -138,6 +156,18 @@ mod tests {
 
     use super::*;
     use crate::render::texture::linear_to_srgb;
+
+    /// The search in [`SrgbTable::code`] takes one step: no bucket holds
+    /// two thresholds.
+    #[test]
+    fn srgb_buckets_hold_at_most_one_threshold() {
+        let t = SrgbTable::get();
+        for i in 0..SRGB_BUCKETS {
+            let k = usize::from(t.start[i]);
+            let end = (i + 1) as f64 / SRGB_BUCKETS as f64;
+            assert!(k + 1 >= 256 || t.steps[k + 1] > end, "bucket {i}");
+        }
+    }
 
     #[test]
     fn srgb8_rounds_like_the_transfer_function() {
