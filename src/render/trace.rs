@@ -145,10 +145,10 @@ pub struct Tracer<'s> {
     offset: f64,
     /// Each object's bounds.
     bounds: Vec<Aabb>,
-    /// Per light, per object: the cone (unit axis from the light, cosine of
-    /// its half-angle) that holds the object as seen from a point light;
-    /// `None` for directional lights and objects around the light.
-    cones: Vec<Vec<Option<(DVec3, f64)>>>,
+    /// Per light, per object: what a shadow ray tests before classifying
+    /// the object, in one array so that the loop over objects reads one
+    /// record each.
+    blockers: Vec<Vec<Blocker>>,
     /// Per object: it is one primitive (so convex).
     lone: Vec<bool>,
     /// Per object: the tolerances a secondary ray leaving it must clear
@@ -208,6 +208,23 @@ fn fusion_lists(bounds: &[Aabb], tols: &[f64]) -> Vec<Fusion> {
         .collect()
 }
 
+/// What a shadow ray towards one light tests of one object before
+/// classifying it: the cone that holds the object as seen from a point
+/// light, then its bounds.
+#[derive(Clone, Copy, Debug)]
+struct Blocker {
+    /// The cone's unit axis, from the light towards the object (zero when
+    /// there is no cone).
+    axis: DVec3,
+    /// The cosine of the cone's half-angle less [`CONE_SLACK`]: a shadow
+    /// ray whose reversed direction `v` has `v · axis` below it misses the
+    /// object. −∞ (nothing is ruled out) for directional lights and objects
+    /// around the light.
+    min_cos: f64,
+    /// The object's bounds.
+    bounds: Aabb,
+}
+
 /// Slack on the cone test's cosine, far above the rounding of unit vectors
 /// (10⁻¹⁶) and far below any angle an object subtends.
 const CONE_SLACK: f64 = 1e-9;
@@ -221,19 +238,25 @@ impl<'s> Tracer<'s> {
             Shading::Headlight => Effects { textures: Effects::of(scene).textures, ..Effects::default() },
         };
         let bounds: Vec<Aabb> = scene.objects.iter().map(|o| o.solid.bounds()).collect();
-        let cones = scene
+        let blockers = scene
             .lights
             .iter()
             .map(|light| {
                 bounds
                     .iter()
-                    .map(|b| match light.kind {
-                        LightKind::Point { position } if !b.is_empty() => {
-                            let v = b.center() - position;
-                            let (dist, radius) = (v.length(), b.diagonal() / 2.0);
-                            (dist > radius).then(|| (v / dist, (1.0 - (radius / dist).powi(2)).sqrt()))
-                        }
-                        _ => None,
+                    .map(|b| {
+                        let cone = match light.kind {
+                            LightKind::Point { position } if !b.is_empty() => {
+                                let v = b.center() - position;
+                                let (dist, radius) = (v.length(), b.diagonal() / 2.0);
+                                (dist > radius)
+                                    .then(|| (v / dist, (1.0 - (radius / dist).powi(2)).sqrt()))
+                            }
+                            _ => None,
+                        };
+                        let (axis, min_cos) =
+                            cone.map_or((DVec3::ZERO, f64::NEG_INFINITY), |(a, c)| (a, c - CONE_SLACK));
+                        Blocker { axis, min_cos, bounds: *b }
                     })
                     .collect()
             })
@@ -245,7 +268,7 @@ impl<'s> Tracer<'s> {
             .collect();
         let tols: Vec<f64> = scene.objects.iter().map(|o| o.solid.tolerance().linear).collect();
         let fusion = fusion_lists(&bounds, &tols);
-        Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds, cones, lone, fusion }
+        Self { scene, effects, shading, offset: scene.linear_tolerance(), bounds, blockers, lone, fusion }
     }
 
     /// The effects enabled.
@@ -394,19 +417,13 @@ impl<'s> Tracer<'s> {
         counts.shadow += 1;
         let ray = Ray::from_unit(p, dir);
         let mut pass = 1.0;
-        let cones = &self.cones[light];
-        for (k, o) in self.scene.objects.iter().enumerate() {
+        for (k, (o, b)) in self.scene.objects.iter().zip(&self.blockers[light]).enumerate() {
             if leaving == Some(k) {
                 continue;
             }
             // Seen from a point light, an object fills at most the cone
             // around its bounding sphere: a dot product rules most out.
-            if let Some((axis, cos)) = cones[k]
-                && -dir.dot(axis) < cos - CONE_SLACK
-            {
-                continue;
-            }
-            if self.bounds[k].clip(&ray, 0.0, dist).is_none() {
+            if -dir.dot(b.axis) < b.min_cos || b.bounds.clip(&ray, 0.0, dist).is_none() {
                 continue;
             }
             // The first crossing decides, unless it transmits: then every
