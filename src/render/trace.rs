@@ -417,7 +417,7 @@ impl<'s> Tracer<'s> {
         counts.shadow += 1;
         let ray = Ray::from_unit(p, dir);
         let mut pass = 1.0;
-        for (k, (o, b)) in self.scene.objects.iter().zip(&self.blockers[light]).enumerate() {
+        for (k, b) in self.blockers[light].iter().enumerate() {
             if leaving == Some(k) {
                 continue;
             }
@@ -426,6 +426,7 @@ impl<'s> Tracer<'s> {
             if -dir.dot(b.axis) < b.min_cos || b.bounds.clip(&ray, 0.0, dist).is_none() {
                 continue;
             }
+            let o = &self.scene.objects[k];
             // The first crossing decides, unless it transmits: then every
             // span along the way passes its share.
             match o.solid.first_crossing(&ray, 0.0, dist, scratch) {
