@@ -29,7 +29,7 @@ pub fn srgb8(frame: &Frame) -> Vec<u8> {
     let table = SrgbTable::get();
     let mut out = Vec::with_capacity(3 * frame.color.len());
     for c in &frame.color {
-        out.extend(c.to_array().map(|x| table.code(x)));
+        out.extend([table.code(c.x), table.code(c.y), table.code(c.z)]);
     }
     out
 }
