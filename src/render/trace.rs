@@ -249,8 +249,7 @@ impl<'s> Tracer<'s> {
                             LightKind::Point { position } if !b.is_empty() => {
                                 let v = b.center() - position;
                                 let (dist, radius) = (v.length(), b.diagonal() / 2.0);
-                                (dist > radius)
-                                    .then(|| (v / dist, (1.0 - (radius / dist).powi(2)).sqrt()))
+                                (dist > radius).then(|| (v / dist, (1.0 - (radius / dist).powi(2)).sqrt()))
                             }
                             _ => None,
                         };
