@@ -173,7 +173,21 @@ impl Camera {
     /// The ray through image point `(x, y)`, in pixels from the top-left
     /// corner (pixel `(i, j)` covers `[i, i+1) × [j, j+1)`).
     #[must_use]
+    ///
+    /// # Panics
+    /// If the camera is degenerate (an eye or a direction that is not
+    /// finite), as [`Ray::new`] does.
     pub fn ray(&self, x: f64, y: f64) -> Ray {
-        Ray::new(self.eye, self.corner + self.dx * x + self.dy * y)
+        let d = self.corner + self.dx * x + self.dy * y;
+        // The normalization of `Ray::new`, step for step (scaled first, so
+        // the directions are the same to the bit), without its `Option`:
+        // scaled, `d` has a component of ±1 and no larger one, so its length
+        // is in [1, √3] and nothing past the scale can fail.
+        let scale = d.abs().max_element();
+        assert!(
+            self.eye.is_finite() && scale.is_finite() && scale > 0.0,
+            "ray needs a finite origin and a finite non-zero direction"
+        );
+        Ray::from_unit(self.eye, (d / scale).normalize())
     }
 }
