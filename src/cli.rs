@@ -193,6 +193,59 @@ pub enum BenchCommand {
         #[arg(long)]
         quick: bool,
     },
+    /// Render the same scenes with raycsg and POV-Ray 3.7 (same size, 1 sample
+    /// per pixel, same threads), alternating; print the times and their
+    /// ratio, and the mesh approach (manifold3d + Embree) on the same geometry.
+    Compare(CompareArgs),
+}
+
+/// The options of `bench compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// A short run (160x120, 1 round, 1 thread, up to 1000 spheres): checks the command.
+    #[arg(long)]
+    pub quick: bool,
+    /// Thread counts, comma-separated (default 1,2; --quick: 1).
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: Option<Vec<u32>>,
+    /// Rounds per scene and thread count (default 5; --quick: 1).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub rounds: Option<u32>,
+    /// Image width (default 640; --quick: 160).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub width: Option<u32>,
+    /// Image height (default 480; --quick: 120).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub height: Option<u32>,
+    /// A scene: bench1, spheres-N or glass-and-mirror; repeat for more
+    /// (default: bench1, spheres-10 to spheres-100000, glass-and-mirror).
+    #[arg(long = "scene")]
+    pub scenes: Vec<bench::compare::SceneName>,
+    /// Seconds after which a POV-Ray run is killed and reported as over the cap.
+    #[arg(long, default_value_t = 300.0, value_parser = positive_seconds)]
+    pub pov_cap: f64,
+    /// After a POV-Ray run longer than this (seconds), its later rounds are skipped.
+    #[arg(long, default_value_t = 60.0, value_parser = positive_seconds)]
+    pub pov_slow: f64,
+    /// Skip the mesh approach.
+    #[arg(long)]
+    pub no_mesh: bool,
+    /// The mesh approach's largest sphere union (default 1000; --quick: 100).
+    #[arg(long)]
+    pub mesh_max: Option<usize>,
+    /// Circular segments of the mesh approach's curved primitives.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(3..=4096))]
+    pub segments: u32,
+    /// Copy each scene's files and last images into this directory.
+    #[arg(long)]
+    pub keep: Option<PathBuf>,
+}
+
+fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1e6 => Ok(v),
+        _ => Err(format!("expected seconds above 0 (at most 1e6), found '{s}'")),
+    }
 }
 
 /// The smallest `--rel-tol`: below it the rounding of the span lengths
@@ -337,6 +390,9 @@ pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         }
         Some(Command::Bench { what: None, width, height, runs, model }) => {
             run_bench(width, height, runs, model.as_deref(), out)
+        }
+        Some(Command::Bench { what: Some(BenchCommand::Compare(args)), .. }) => {
+            bench::compare::run(&compare_options(args), out)
         }
         Some(Command::Bench { what: Some(BenchCommand::Accuracy { out: page, quick }), .. }) => {
             let mut command = String::from("raycsg bench accuracy");
@@ -605,6 +661,41 @@ fn preview(job: &Job, model: &Path, watch: bool, out: &mut dyn Write) -> Result<
                 break;
             }
         }
+    }
+}
+
+fn compare_options(a: CompareArgs) -> bench::compare::Options {
+    use bench::compare::SceneName;
+    let q = a.quick;
+    let scenes = if !a.scenes.is_empty() {
+        a.scenes
+    } else if q {
+        SceneName::QUICK.to_vec()
+    } else {
+        SceneName::ALL.to_vec()
+    };
+    let mut command: String = std::env::args().collect::<Vec<_>>().join(" ");
+    if let Some(rest) = command.find(" bench ").map(|i| command[i..].to_owned()) {
+        command = format!("raycsg{rest}");
+    }
+    bench::compare::Options {
+        scenes,
+        threads: a.threads.map_or_else(
+            || if q { vec![1] } else { vec![1, 2] },
+            |t| t.into_iter().map(|n| n as usize).collect(),
+        ),
+        rounds: a.rounds.unwrap_or(if q { 1 } else { 5 }),
+        width: a.width.unwrap_or(if q { 160 } else { 640 }),
+        height: a.height.unwrap_or(if q { 120 } else { 480 }),
+        pov_cap: std::time::Duration::from_secs_f64(a.pov_cap),
+        pov_slow: std::time::Duration::from_secs_f64(a.pov_slow),
+        mesh: !a.no_mesh,
+        mesh_max_spheres: a.mesh_max.unwrap_or(if q { 100 } else { 1000 }),
+        segments: a.segments,
+        volume_rel_tol: if q { 1e-3 } else { 1e-5 },
+        volume_grid: if q { 512 } else { 2048 },
+        keep: a.keep,
+        command,
     }
 }
 

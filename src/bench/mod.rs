@@ -2,6 +2,7 @@
 
 pub mod accuracy;
 pub mod alloc;
+pub mod compare;
 pub mod images;
 pub mod plot;
 pub mod precision;
