@@ -747,3 +747,68 @@ fn out_of_range_scales_and_tolerances() {
     let ok_model = dir.write("ball.ron", "Sphere(r: 1)\n");
     says(&fails(&dir, &["volume", &ok_model, "--rel-tol", "1e-15"], ""), &["--rel-tol", "1e-12"]);
 }
+
+/// `bench compare --quick`: every scene gives a row of the render table,
+/// the sphere unions a row of time per ray, bench1 and the small unions a
+/// row of the mesh table; without POV-Ray or the Python libraries those
+/// parts say they were skipped, and the rest still runs. Nothing is left in
+/// the working directory.
+#[test]
+fn bench_compare_quick_renders_every_scene() {
+    let dir = Dir::new("compare");
+    let has =
+        |args: &[&str]| Command::new(args[0]).args(&args[1..]).output().is_ok_and(|o| o.status.success());
+    let has_pov = has(&["povray", "--version"]);
+    let has_mesh = has(&["python3", "-c", "import manifold3d, embreex, numpy"]);
+    let out = ok(&dir, &["bench", "compare", "--quick"], "");
+    says(
+        &out,
+        &[
+            "raycsg bench compare --quick",
+            "160x120, 1 sample per pixel, no antialiasing; threads 1; 1 round(s)",
+            "scene             prims  thr  runs  raycsg s  POV s  POV/raycsg  raycsg trace s  POV trace s",
+            "render time per camera ray",
+            "raycsg, spheres-1000 against spheres-100, per camera ray: ",
+            "targets:",
+            "whole run: ",
+        ],
+    );
+    let row = |name: &str, rows: usize| {
+        let n = out.lines().filter(|l| l.starts_with(&format!("{name} "))).count();
+        assert_eq!(n, rows, "{name}: {rows} rows expected in\n{out}");
+    };
+    // The render table and the table of time per ray; the mesh table for
+    // bench1 and up to 100 spheres.
+    let mesh = usize::from(has_mesh);
+    row("bench1", 1 + mesh);
+    row("spheres-10", 2 + mesh);
+    row("spheres-100", 2 + mesh);
+    row("spheres-1000", 2);
+    row("glass-and-mirror", 1);
+    if has_pov {
+        assert!(!out.contains("skipped: POV-Ray"), "{out}");
+        says(&out, &["bench1 at 1 thread(s), POV-Ray trace / raycsg trace >= 3: "]);
+    } else {
+        says(&out, &["skipped: POV-Ray, every scene: povray does not run", "apt-get install povray"]);
+        eprintln!(
+            "bench_compare_quick_renders_every_scene: POV-Ray is not installed; checked the skipped line"
+        );
+    }
+    if has_mesh {
+        says(&out, &["the mesh approach: manifold3d", "Embree Mray/s", "volume error", "raycsg/Embree"]);
+        says(&out, &["bench1 primary rays, raycsg classification / Embree mesh casting (1 thread) >= 0.5: "]);
+        says(&out, &["spheres-1000: skipped the mesh approach: more than --mesh-max 100 spheres"]);
+    } else {
+        says(&out, &["skipped: the mesh approach (manifold3d + Embree): python3"]);
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir.0).expect("the test directory").collect();
+    assert!(left.is_empty(), "bench compare left files in its working directory: {left:?}");
+
+    // Bad input: a clear message and exit 2, never a panic.
+    let (_, stderr) = fails_with(&dir, 2, &["bench", "compare", "--scene", "spheres-0"], "");
+    says(&stderr, &["unknown scene 'spheres-0'", "bench1, glass-and-mirror or spheres-N"]);
+    fails_with(&dir, 2, &["bench", "compare", "--threads", "0"], "");
+    fails_with(&dir, 2, &["bench", "compare", "--threads", "1,x"], "");
+    let (_, stderr) = fails_with(&dir, 2, &["bench", "compare", "--pov-cap", "0"], "");
+    says(&stderr, &["expected seconds above 0"]);
+}

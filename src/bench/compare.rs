@@ -397,7 +397,7 @@ fn measure_mesh(
     let (w, h) = (opts.width, opts.height);
     progress(&format!("{}: the mesh approach ({} segments)", scene.name, opts.segments));
     let tree = oracle_tree(&scene.solid)?;
-    let run = mesh::run(dir, &scene.name.to_string(), tree, camera, w, h, opts.segments, opts.rounds)?;
+    let run = mesh::run(dir, &scene.name.to_string(), tree, camera, (w, h), opts.segments, opts.rounds)?;
     progress(&format!("{}: raycsg primary rays and volume", scene.name));
     let t = Instant::now();
     let solid = Solid::build(&scene.solid)?;

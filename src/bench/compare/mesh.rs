@@ -61,7 +61,7 @@ pub fn available() -> std::result::Result<(), String> {
 
 /// Runs the mesh approach on `tree` (see `bench::volume::oracle_tree`)
 /// with `segments` circular segments, casting the primary rays of `camera`
-/// at `w × h` (the best of `runs` casts). The scripts are written into `dir`.
+/// at `size` (width, height; the best of `runs` casts). The scripts are written into `dir`.
 ///
 /// # Errors
 /// If the scripts cannot be written, Python fails, or its answer is not
@@ -72,8 +72,7 @@ pub fn run(
     name: &str,
     tree: Value,
     camera: &BenchCamera,
-    w: u32,
-    h: u32,
+    (w, h): (u32, u32),
     segments: u32,
     runs: u32,
 ) -> Result<std::result::Result<MeshRun, String>> {
