@@ -4,6 +4,11 @@
 #
 #   scripts/bench-vs-povray.sh          (run from the repository root)
 #
+# `raycsg bench compare` does the same for every benchmark scene (bench1,
+# sphere unions of 10 to 100 000 spheres, glass-and-mirror) without
+# hyperfine, and adds the mesh approach (manifold3d + Embree); this script
+# stays as the hyperfine-based cross-check of its bench1 numbers.
+#
 # Two numbers are reported for each renderer, because a POV-Ray process
 # carries about 0.7 s of start-up that has nothing to do with tracing:
 #   - whole process: wall time of the command, measured by hyperfine;

@@ -692,7 +692,7 @@ fn compare_options(a: CompareArgs) -> bench::compare::Options {
         mesh: !a.no_mesh,
         mesh_max_spheres: a.mesh_max.unwrap_or(if q { 100 } else { 1000 }),
         segments: a.segments,
-        volume_rel_tol: if q { 1e-3 } else { 1e-5 },
+        volume_rel_tol: if q { 1e-3 } else { 1e-4 },
         volume_grid: if q { 512 } else { 2048 },
         keep: a.keep,
         command,
