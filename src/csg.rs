@@ -249,15 +249,28 @@ impl Scratch {
 const MAX_SPARE_LISTS: usize = 64;
 
 /// A list to write into: a spare one with its buffer, or a new one.
+#[inline]
 fn take_spare(spare: &mut Vec<SpanList>) -> SpanList {
     spare.pop().unwrap_or_default()
 }
 
 /// Keeps `list`'s buffer for reuse if it is on the heap.
+#[inline]
 fn give_spare(spare: &mut Vec<SpanList>, mut list: SpanList) {
     if list.spilled() && spare.len() < MAX_SPARE_LISTS {
         list.clear();
         spare.push(list);
+    }
+}
+
+/// Puts `new` in `slot`, keeping the old list's buffer for reuse if it is
+/// on the heap (the common inline case moves nothing twice).
+#[inline]
+fn replace_spare(spare: &mut Vec<SpanList>, slot: &mut SpanList, new: SpanList) {
+    if slot.spilled() {
+        give_spare(spare, std::mem::replace(slot, new));
+    } else {
+        *slot = new;
     }
 }
 
@@ -670,6 +683,7 @@ impl Solid {
 
     /// Classifies `ray` over `[lo, hi]`: its spans, and how far they are
     /// exact (`[lo, reach)`; infinite when they are exact on the window).
+    #[inline(always)]
     fn walk(&self, ray: &Ray, lo: f64, hi: f64, want: Want, scratch: &mut Scratch) -> (SpanList, f64) {
         let Some(root) = self.root else { return (SpanList::new(), f64::INFINITY) };
         let eps = self.tol.for_ray(ray.origin);
@@ -708,17 +722,19 @@ impl Solid {
             let first = f.next == f.start;
             let spare = &mut scratch.spare;
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
-                give_spare(spare, std::mem::replace(&mut f.acc, v));
+                replace_spare(spare, &mut f.acc, v);
             } else if op == BoolOp::Union && f.lazy.is_none() {
                 // Gathered unsorted and merged once when the union completes:
                 // folding pairwise would be quadratic in the children hit.
                 if !f.acc.spilled() && f.acc.len() + v.len() > INLINE_SPANS {
                     let mut room = take_spare(spare);
                     room.append_unsorted(&f.acc);
-                    give_spare(spare, std::mem::replace(&mut f.acc, room));
+                    f.acc = room;
                 }
                 f.acc.append_unsorted(&v);
-                give_spare(spare, v);
+                if v.spilled() {
+                    give_spare(spare, v);
+                }
             } else {
                 if !v.is_empty() || op == BoolOp::Intersection {
                     // A lazy union keeps its spans merged, to see when its
@@ -726,9 +742,11 @@ impl Solid {
                     // before it is).
                     let mut out = take_spare(spare);
                     f.acc.combine_into(&v, op, eps, &mut out);
-                    give_spare(spare, std::mem::replace(&mut f.acc, out));
+                    replace_spare(spare, &mut f.acc, out);
                 }
-                give_spare(spare, v);
+                if v.spilled() {
+                    give_spare(spare, v);
+                }
             }
             f.next += 1;
             let mut done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
@@ -783,39 +801,48 @@ impl Solid {
             Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps)),
             Kind::Bool(_) => {
                 let start = scratch.cands.len() as u32;
-                let mut frame = Frame {
-                    node: id,
-                    start,
-                    next: start,
-                    end: start,
-                    acc: SpanList::new(),
-                    lo,
-                    hi,
-                    reach: f64::INFINITY,
-                    lazy: None,
-                };
-                match node.bvh {
+                let lazy = match node.bvh {
                     Some(root) if want == Want::First => {
                         // Near to far: the root's box was clipped above.
                         let base = scratch.bvh_work.len() as u32;
                         scratch.bvh_work.push((root, lo));
-                        frame.lazy = Some(base);
-                        let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
-                        if !pull(&self.bvh, &self.bvh_items, &mut frame, base, ray, eps, work, cands) {
-                            scratch.bvh_work.truncate(base as usize);
-                            return Some(SpanList::new());
-                        }
+                        Some(base)
                     }
-                    Some(root) => self.bvh_candidates(root, ray, lo, hi, scratch),
-                    None => scratch.cands.extend_from_slice(
-                        &self.children[node.first as usize..(node.first + node.count) as usize],
-                    ),
-                }
-                frame.end = scratch.cands.len() as u32;
-                if frame.end == start {
+                    Some(root) => {
+                        self.bvh_candidates(root, ray, lo, hi, scratch);
+                        None
+                    }
+                    None => {
+                        scratch.cands.extend_from_slice(
+                            &self.children[node.first as usize..(node.first + node.count) as usize],
+                        );
+                        None
+                    }
+                };
+                let end = scratch.cands.len() as u32;
+                if lazy.is_none() && end == start {
                     return Some(SpanList::new());
                 }
-                scratch.stack.push(frame);
+                scratch.stack.push(Frame {
+                    node: id,
+                    start,
+                    next: start,
+                    end,
+                    acc: SpanList::new(),
+                    lo,
+                    hi,
+                    reach: f64::INFINITY,
+                    lazy,
+                });
+                if let Some(base) = lazy {
+                    let f = scratch.stack.last_mut().expect("just pushed");
+                    let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
+                    if !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands) {
+                        scratch.stack.pop();
+                        scratch.bvh_work.truncate(base as usize);
+                        return Some(SpanList::new());
+                    }
+                }
                 None
             }
         }

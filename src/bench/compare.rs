@@ -95,6 +95,8 @@ struct MeshRow {
     run: std::result::Result<mesh::MeshRun, String>,
     raycsg_build: f64,
     raycsg: bench::BenchResult,
+    /// The same rays asking only for their first crossing.
+    raycsg_first: bench::BenchResult,
     volume: Reference,
 }
 
@@ -403,13 +405,15 @@ fn measure_mesh(
     let solid = Solid::build(&scene.solid)?;
     let raycsg_build = t.elapsed().as_secs_f64();
     let raycsg = bench::primary_rays(&scene.name.to_string(), &solid, camera, w, h, 1, opts.rounds);
+    let raycsg_first =
+        bench::primary_first_crossings(&scene.name.to_string(), &solid, camera, w, h, 1, opts.rounds);
     let volume = if matches!(scene.name, SceneName::Spheres(_)) {
         grid_volume(&solid, opts.volume_grid)
     } else {
         let v = solid.volume(opts.volume_rel_tol);
         Reference { volume: v.volume, bound: v.error_bound, grid: None }
     };
-    Ok(MeshRow { scene: scene.name, run, raycsg_build, raycsg, volume })
+    Ok(MeshRow { scene: scene.name, run, raycsg_build, raycsg, raycsg_first, volume })
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {
@@ -612,6 +616,7 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
         .iter()
         .map(|m| {
             let raycsg_rate = m.raycsg.rays_per_second();
+            let first_rate = m.raycsg_first.rays_per_second();
             let how = m.volume.grid.map_or_else(|| "kernel".to_owned(), |n| format!("grid {n}"));
             let vol = format!("{:.9} ± {:.1e} ({how})", m.volume.volume, m.volume.bound);
             match &m.run {
@@ -619,7 +624,14 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
                     let _ = writeln!(notes, "{}: the mesh approach failed: {e}", m.scene);
                     let mut v = vec![m.scene.to_string()];
                     v.extend(std::iter::repeat_n("-".to_owned(), 8));
-                    v.extend([vol, secs(m.raycsg_build), mrays(m.raycsg.rays as f64, m.raycsg.seconds), "-".into()]);
+                    v.extend([
+                        vol,
+                        secs(m.raycsg_build),
+                        mrays(m.raycsg.rays as f64, m.raycsg.seconds),
+                        "-".into(),
+                        mrays(m.raycsg_first.rays as f64, m.raycsg_first.seconds),
+                        "-".into(),
+                    ]);
                     v
                 }
                 Ok(r) => {
@@ -652,6 +664,8 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
                         secs(m.raycsg_build),
                         mrays(m.raycsg.rays as f64, m.raycsg.seconds),
                         format!("{:.2}", raycsg_rate / embree_rate),
+                        mrays(m.raycsg_first.rays as f64, m.raycsg_first.seconds),
+                        format!("{:.2}", first_rate / embree_rate),
                     ]
                 }
             }
@@ -671,12 +685,15 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
         "raycsg build s",
         "raycsg Mray/s",
         "raycsg/Embree",
+        "first-hit Mray/s",
+        "first-hit/Embree",
     ];
     format!(
         "\nthe mesh approach: {} at {} circular segments, boolean (manifold3d) + mesh copy and BVH build (Embree) \
          + casting one primary ray per pixel, {}x{}, closest hit (Embree, one thread), best of {} casts; \
          first image s = boolean + build + cast. raycsg: Solid::build, then primary-ray classification \
-         (every span of each ray) on 1 thread, best of {}; its volume is the reference of the volume \
+         (every span of each ray; first-hit: only its first crossing, as Embree's closest hit) on 1 thread, \
+         best of {}; its volume is the reference of the volume \
          error: by the kernel's integration (`volume --rel-tol {:e}`), or for the sphere unions by the \
          midpoint rule on a grid of {}x{} z rays of exact inside length (± its change from half the grid)\n{}{notes}",
         versions.as_deref().unwrap_or("manifold3d, embreex"),
@@ -722,10 +739,13 @@ fn targets(rows: &[Row], mesh_rows: &[MeshRow]) -> String {
     }
     for m in mesh_rows.iter().filter(|m| m.scene == SceneName::Bench1) {
         if let Ok(r) = &m.run {
+            let embree = r.rays as f64 / r.cast.0;
             let _ = writeln!(
                 s,
-                "  bench1 primary rays, raycsg classification / Embree mesh casting (1 thread) >= 0.5: {:.2}",
-                m.raycsg.rays_per_second() / (r.rays as f64 / r.cast.0)
+                "  bench1 primary rays, raycsg / Embree mesh casting (1 thread) >= 0.5: {:.2} for the first \
+                 crossing, {:.2} for every span",
+                m.raycsg_first.rays_per_second() / embree,
+                m.raycsg.rays_per_second() / embree
             );
         }
     }

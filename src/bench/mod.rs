@@ -125,6 +125,42 @@ pub fn primary_rays(
     threads: usize,
     runs: u32,
 ) -> BenchResult {
+    primary(name, solid, cam, (w, h), threads, runs, |ray, scratch| {
+        let spans = solid.spans_with(ray, 0.0, f64::INFINITY, scratch);
+        let hit = !spans.is_empty();
+        scratch.recycle(spans);
+        hit
+    })
+}
+
+/// As [`primary_rays`], but each ray asks only for its first crossing
+/// ([`Solid::first_crossing`]): what a renderer's camera ray needs, and
+/// what a mesh engine's closest-hit query gives.
+#[must_use]
+pub fn primary_first_crossings(
+    name: &str,
+    solid: &Solid,
+    cam: &BenchCamera,
+    w: u32,
+    h: u32,
+    threads: usize,
+    runs: u32,
+) -> BenchResult {
+    primary(name, solid, cam, (w, h), threads, runs, |ray, scratch| {
+        solid.first_crossing(ray, 0.0, f64::INFINITY, scratch).is_some()
+    })
+}
+
+/// Times `hit` over one primary ray per pixel, counting the rays it says hit.
+fn primary(
+    name: &str,
+    solid: &Solid,
+    cam: &BenchCamera,
+    (w, h): (u32, u32),
+    threads: usize,
+    runs: u32,
+    hit: impl Fn(&Ray, &mut Scratch) -> bool + Sync,
+) -> BenchResult {
     let pool = pool(threads);
     let frame = cam.frame(w, h);
     let (best, hits) = best_of(runs, || {
@@ -133,12 +169,7 @@ pub fn primary_rays(
             (0..h)
                 .into_par_iter()
                 .map_init(Scratch::default, |scratch, j| {
-                    (0..w)
-                        .filter(|&i| {
-                            let ray = frame.ray(i, j);
-                            !solid.spans_with(&ray, 0.0, f64::INFINITY, scratch).is_empty()
-                        })
-                        .count() as u64
+                    (0..w).filter(|&i| hit(&frame.ray(i, j), scratch)).count() as u64
                 })
                 .sum()
         });
