@@ -59,16 +59,25 @@ impl Leaf {
     /// The world-space spans of `ray` through this leaf that reach into
     /// `[lo, hi]`, regularized at `eps`.
     #[inline]
-    fn spans(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> SpanList {
+    /// A mesh's list, which may outgrow its inline room, comes from `spare`.
+    fn spans(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64, spare: &mut Vec<SpanList>) -> SpanList {
         match &self.prim {
-            Primitive::Mesh(mesh) => self.mesh_spans(mesh, id, ray, lo, hi, eps),
+            Primitive::Mesh(mesh) => self.mesh_spans(mesh, id, ray, (lo, hi), eps, take_spare(spare)),
             &Primitive::Torus { major, minor } => self.torus_spans(major, minor, id, ray, lo, hi, eps),
             _ => self.span(id, ray, lo, hi, eps).map_or_else(SpanList::new, |s| SpanList::single(s, eps)),
         }
     }
 
     /// The spans of a mesh leaf: every interval where the line is inside.
-    fn mesh_spans(&self, mesh: &TriMesh, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> SpanList {
+    fn mesh_spans(
+        &self,
+        mesh: &TriMesh,
+        id: u32,
+        ray: &Ray,
+        (lo, hi): (f64, f64),
+        eps: f64,
+        mut list: SpanList,
+    ) -> SpanList {
         let m = &self.local_from_world;
         let o = m.transform_point3(ray.origin);
         let d = m.transform_vector3(ray.dir);
@@ -76,9 +85,10 @@ impl Leaf {
         let mut local = smallvec::SmallVec::new();
         mesh.spans(o + d * tc, d, &mut local);
         let hit = |t: f64, tri| Hit { t: t + tc, leaf: id, part: Part::Facet(tri), flip: false };
-        let spans = local.iter().map(|s| Span::new(hit(s.t0, s.tri0), hit(s.t1, s.tri1))).collect();
-        // Regularized first, so that which ends fuse does not depend on the window.
-        let mut list = SpanList::from_unsorted(spans, eps);
+        // The mesh's spans come sorted. Regularized first, so that which
+        // ends fuse does not depend on the window.
+        let spans = local.iter().map(|s| Span::new(hit(s.t0, s.tri0), hit(s.t1, s.tri1)));
+        list.fill_sorted(spans, eps);
         list.cull(lo - eps, hi + eps);
         list
     }
@@ -690,7 +700,7 @@ impl Solid {
         // A lone primitive needs no frames.
         if let Kind::Leaf(l) = self.nodes[root as usize].kind {
             let spans = match self.nodes[root as usize].bounds.clip(ray, lo, hi) {
-                Some((lo, hi)) => self.leaves[l as usize].spans(l, ray, lo, hi, eps),
+                Some((lo, hi)) => self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare),
                 None => SpanList::new(),
             };
             return (spans, f64::INFINITY);
@@ -798,7 +808,7 @@ impl Solid {
             return Some(SpanList::new());
         };
         match node.kind {
-            Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps)),
+            Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare)),
             Kind::Bool(_) => {
                 let start = scratch.cands.len() as u32;
                 let lazy = match node.bvh {
@@ -875,7 +885,7 @@ impl Solid {
     #[must_use]
     pub fn leaf_spans(&self, l: u32, ray: &Ray) -> SpanList {
         let eps = self.tol.for_ray(ray.origin);
-        self.leaves[l as usize].spans(l, ray, f64::NEG_INFINITY, f64::INFINITY, eps)
+        self.leaves[l as usize].spans(l, ray, f64::NEG_INFINITY, f64::INFINITY, eps, &mut Vec::new())
     }
 
     /// The outward unit normal of the solid at a span end `hit` on `ray`.

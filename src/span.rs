@@ -178,11 +178,18 @@ impl SpanList {
     #[must_use]
     pub fn from_sorted(spans: impl IntoIterator<Item = Span>, eps: f64) -> Self {
         let mut out = Self::new();
-        for s in spans {
-            out.push_raw(s, eps);
-        }
-        out.drop_short(eps);
+        out.fill_sorted(spans, eps);
         out
+    }
+
+    /// Empties the list (keeping its buffer) and fills it as
+    /// [`SpanList::from_sorted`] does.
+    pub(crate) fn fill_sorted(&mut self, spans: impl IntoIterator<Item = Span>, eps: f64) {
+        self.spans.clear();
+        for s in spans {
+            self.push_raw(s, eps);
+        }
+        self.drop_short(eps);
     }
 
     /// The spans, sorted and disjoint.

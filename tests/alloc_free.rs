@@ -3,8 +3,8 @@
 //! reuse, and so are the walk's stacks. Checked by counting every
 //! allocation (this test binary installs the counting allocator) over a
 //! later pass of the same rays, for the kernel's queries and for whole
-//! camera paths through the renderer (shadows, texture, reflection and
-//! refraction). This file holds one test, so no other test allocates
+//! camera paths through the renderer (shadows, texture, reflection,
+//! refraction and mesh leaves). This file holds one test, so no other test allocates
 //! beside it.
 
 use std::f64::consts::FRAC_PI_2;
@@ -115,8 +115,18 @@ fn classification_and_camera_paths_allocate_nothing_once_warm() {
     for (name, text) in [
         ("bench1.ron", include_str!("../csg-scenes/bench1.ron")),
         ("glass-and-mirror.ron", include_str!("../csg-scenes/glass-and-mirror.ron")),
+        ("meshes.ron", ""),
     ] {
-        let scene = Scene::build(parse_scene(name, text, Format::Ron).expect("parses")).expect("builds");
+        // The mesh scene names its files relative to itself: load it from disk.
+        let desc = if text.is_empty() {
+            raycsg::load::load_scene(std::path::Path::new(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/csg-scenes/meshes.ron"
+            )))
+        } else {
+            parse_scene(name, text, Format::Ron)
+        };
+        let scene = Scene::build(desc.expect("parses")).expect("builds");
         let tracer = Tracer::new(&scene, Shading::Whitted);
         let camera = scene.camera.unwrap_or_default().resolve(&scene.framed_bounds(), 96, 72);
         let mut scratch = Scratch::default();
