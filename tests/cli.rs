@@ -795,8 +795,23 @@ fn bench_compare_quick_renders_every_scene() {
         );
     }
     if has_mesh {
-        says(&out, &["the mesh approach: manifold3d", "Embree Mray/s", "volume error", "raycsg/Embree"]);
-        says(&out, &["bench1 primary rays, raycsg classification / Embree mesh casting (1 thread) >= 0.5: "]);
+        says(
+            &out,
+            &[
+                "the mesh approach: manifold3d",
+                "Embree Mray/s",
+                "volume error",
+                "raycsg/Embree",
+                "first-hit/Embree",
+            ],
+        );
+        says(
+            &out,
+            &[
+                "bench1 primary rays, raycsg / Embree mesh casting (1 thread) >= 0.5: ",
+                " for the first crossing, ",
+            ],
+        );
         says(&out, &["spheres-1000: skipped the mesh approach: more than --mesh-max 100 spheres"]);
     } else {
         says(&out, &["skipped: the mesh approach (manifold3d + Embree): python3"]);
