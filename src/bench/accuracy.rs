@@ -122,16 +122,7 @@ fn anchor(heading: &str) -> String {
 /// The header: machine, date, version, command.
 fn machine(command: &str, commit: Option<&str>, seconds: f64) -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(str::trim)
-                .map(String::from)
-        })
-        .unwrap_or_else(|| "unknown".into());
+    let cpu = super::cpu_name().unwrap_or_else(|| "unknown".into());
 
     let mut t = String::from("| | |\n|---|---|\n");
     t += &format!(

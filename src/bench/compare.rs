@@ -232,14 +232,7 @@ fn povray_version() -> std::result::Result<String, String> {
 
 fn header(opts: &Options, pov: Option<&str>) -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| Some(l.split(':').nth(1)?.trim().to_owned()))
-        })
-        .unwrap_or_else(|| "unknown CPU".to_owned());
+    let cpu = bench::cpu_name().unwrap_or_else(|| "unknown CPU".to_owned());
     let threads: Vec<String> = opts.threads.iter().map(ToString::to_string).collect();
     format!(
         "{}\nraycsg {} against {} on {cpu}, {cores} cores\n\

@@ -185,6 +185,15 @@ fn primary(
     }
 }
 
+/// The CPU's model name, as `/proc/cpuinfo` gives it (None elsewhere), for
+/// the headers of benchmark reports.
+#[must_use]
+pub fn cpu_name() -> Option<String> {
+    let info = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("model name"))?;
+    Some(line.split(':').nth(1)?.trim().to_owned())
+}
+
 /// A thread pool of `threads` workers for one workload.
 fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool")

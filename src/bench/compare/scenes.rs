@@ -222,23 +222,19 @@ mod tests {
         let desc = parse_scene("s.ron", &spheres_ron(27, 64, 48), Format::Ron).expect("the scene parses");
         assert_eq!(desc.objects.len(), 2);
         let solid = without_ground(&desc);
-        let want: Vec<_> = bench::sphere_union(27)
-            .nodes
-            .iter()
-            .filter_map(|n| match n.kind {
-                NodeKind::Primitive(Primitive::Sphere { r }) => Some((r, n.parent_from_local.translation)),
-                _ => None,
-            })
-            .collect();
-        let got: Vec<_> = solid
-            .nodes
-            .iter()
-            .filter_map(|n| match n.kind {
-                NodeKind::Primitive(Primitive::Sphere { r }) => Some((r, n.parent_from_local.translation)),
-                _ => None,
-            })
-            .collect();
-        assert_eq!(got, want);
+        // Each sphere's radius and centre.
+        let spheres = |m: &Model| -> Vec<_> {
+            m.nodes
+                .iter()
+                .filter_map(|n| match n.kind {
+                    NodeKind::Primitive(Primitive::Sphere { r }) => {
+                        Some((r, n.parent_from_local.translation))
+                    }
+                    _ => None,
+                })
+                .collect()
+        };
+        assert_eq!(spheres(&solid), spheres(&bench::sphere_union(27)));
         assert_eq!(count_primitives(&solid), 30, "the ground is left out");
     }
 }
