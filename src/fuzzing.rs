@@ -30,6 +30,14 @@
 //!   and where a span's midpoint is certainly off the surface, its winding
 //!   number, counted along the ray and along two other directions, agrees
 //!   and is not zero.
+//! * [`spans`]: the span algebra on arbitrary span lists and expressions
+//!   over them: results are regular, hold exactly the parameters their
+//!   boolean formula says (away from the ends), obey the set identities,
+//!   and label their ends with the surfaces they came from (see
+//!   [`mod@spans`]).
+
+mod spans;
+pub use spans::spans;
 
 use std::fmt::Write as _;
 

@@ -50,6 +50,11 @@ fn mesh_corpus() {
     assert!(replay("mesh", fuzzing::mesh) >= 12, "the mesh corpus has its seeds");
 }
 
+#[test]
+fn spans_corpus() {
+    assert!(replay("spans", fuzzing::spans) >= 4, "the spans corpus has its seeds");
+}
+
 /// Pinned crash inputs of bugs still open: each has its own ignored test
 /// below, and `regressions` skips it until the bug is fixed.
 const OPEN: &[&str] = &[];
