@@ -16,7 +16,10 @@
 //!   plus a few rays. Both texts must load; the two solids must agree; and
 //!   along every ray the spans must be regular, agree with the reversed ray
 //!   and with windowed evaluation, have entry normals facing the ray, and
-//!   have midpoints that do not classify as `out`.
+//!   have midpoints that do not classify as `out`. Then up to two rays
+//!   from anywhere (origins up to 1e300 or raw `f64` bits, directions of
+//!   any scale): no panic, no NaN, regular spans with finite ends and
+//!   normals, and a first crossing that agrees with the spans.
 //! * [`mesh`]: the first byte picks a mesh format (STL, OFF, OBJ) and
 //!   whether non-manifold edges are allowed; the rest is the file. The
 //!   readers never panic, and their errors name the file and a line that
@@ -123,6 +126,13 @@ pub fn classify(data: &[u8]) {
             panic!(
                 "the OpenSCAD and RON forms differ at t = {t} on {ray:?}\nscad: {a:?}\nron: {b:?}\n{scad_text}\n{ron_text}"
             );
+        }
+    }
+    // Then rays from anywhere, in any direction (none once the bytes run
+    // out, so that the inputs kept before these existed mean what they did).
+    for _ in 0..bytes.u8() % 3 {
+        if let Some(ray) = gen_wild_ray(&mut bytes) {
+            check_wild_ray(&from_scad, &ray, &scad_text);
         }
     }
 }
@@ -492,6 +502,33 @@ pub fn check_first_crossing(
     }
 }
 
+/// A ray from anywhere, at any scale: no panic, no NaN, regular spans with
+/// finite ends and normals, segments in order, and a first crossing that
+/// agrees with the spans. (The finer checks of [`check_ray`] assume a ray
+/// near the model, where the tolerance is small against the features.)
+fn check_wild_ray(solid: &Solid, ray: &Ray, text: &str) {
+    let eps = solid.tolerance().for_ray(ray.origin);
+    let ctx = || format!("on {ray:?} (eps {eps})\n{text}");
+    assert!(eps.is_finite() && eps > 0.0, "tolerance {eps} {}", ctx());
+    let full = solid.spans(ray, f64::NEG_INFINITY, f64::INFINITY);
+    assert!(full.is_regular(eps), "irregular spans {full:?} {}", ctx());
+    for s in full.as_slice() {
+        assert!(s.enter.t.is_finite() && s.exit.t.is_finite(), "infinite span {s:?} {}", ctx());
+        for h in [s.enter, s.exit] {
+            let n = solid.normal(ray, &h);
+            assert!(n.is_finite(), "non-finite normal {n} at {h:?} {}", ctx());
+        }
+    }
+    check_first_crossing(solid, ray, &full, 0.0, f64::INFINITY, PROBE_MARGIN * eps, &ctx);
+    let segs = solid.segments(ray);
+    for w in segs.windows(2) {
+        assert!(w[0].t_out() < w[1].t_in(), "segments out of order: {segs:?} {}", ctx());
+    }
+    for s in &segs {
+        assert!(0.0 <= s.t_in() && s.t_in() < s.t_out(), "bad segment {s:?} {}", ctx());
+    }
+}
+
 fn check_ray(solid: &Solid, ray: &Ray, (lo, len): (f64, f64), text: &str) {
     let eps = solid.tolerance().for_ray(ray.origin);
     let margin = PROBE_MARGIN * eps;
@@ -684,6 +721,32 @@ fn gen_ray(b: &mut Bytes) -> Ray {
         d = DVec3::X;
     }
     Ray::new(o, d)
+}
+
+/// Scales of the origins of [`gen_wild_ray`]: near the model to far past
+/// the kernel's coordinate range.
+const WILD_SCALES: &[f64] = &[1.0, 1e3, 1e8, 1e15, 1e50, 1e100, 1e200, 1e300];
+/// Scales of its directions (normalized by the ray).
+const WILD_DIR_SCALES: &[f64] = &[1.0, 1e-300, 1e-10, 1e300, f64::MIN_POSITIVE];
+
+/// A ray from anywhere: grid values at a drawn scale, or raw `f64` bits
+/// (when they are finite), along any direction; `None` when the ray is
+/// not a ray (a zero or non-finite direction).
+fn gen_wild_ray(b: &mut Bytes) -> Option<Ray> {
+    let flags = b.u8();
+    let raw = |b: &mut Bytes| f64::from_bits(u64::from_le_bytes(std::array::from_fn(|_| b.u8())));
+    let scale = b.pick(WILD_SCALES);
+    let o = if flags & 1 != 0 {
+        DVec3::from_array(b.vec3(raw))
+    } else {
+        DVec3::from_array(b.vec3(|b| b.quarter(-16, 16))) * scale
+    };
+    let d = if flags & 2 != 0 {
+        DVec3::from_array(b.vec3(raw))
+    } else {
+        DVec3::from_array(b.vec3(|b| b.quarter(-8, 8))) * b.pick(WILD_DIR_SCALES)
+    };
+    Ray::try_new(o, d)
 }
 
 fn v3(v: [f64; 3], open: char, close: char) -> String {
