@@ -475,10 +475,14 @@ impl Solid {
         }
         let fail = |pos: SourcePos, msg: String| Err(Error::at(&model.source, pos, msg));
         if self.tol.max_coord > MAX_COORD {
+            let reach = |b: &Aabb| b.min.abs().max(b.max.abs()).max_element();
+            let far = self.leaves.iter().max_by(|a, b| reach(&a.bounds).total_cmp(&reach(&b.bounds)));
+            let (pos, what) =
+                far.map_or((SourcePos::default(), String::new()), |l| (l.pos, format!(" at `{}`", l.label)));
             return fail(
-                SourcePos::default(),
+                pos,
                 format!(
-                    "the model reaches coordinate {:e}, beyond the supported {MAX_COORD:e}",
+                    "the model reaches coordinate {:e}{what}, beyond the supported {MAX_COORD:e}",
                     self.tol.max_coord
                 ),
             );

@@ -6,10 +6,11 @@
 //! a deep file gets an error, never a stack overflow. The OpenSCAD reader
 //! and everything after parsing use explicit stacks.
 
+use std::io::Read;
 use std::path::Path;
 
 use crate::csg::Solid;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, SourcePos};
 use crate::model::Model;
 use crate::render::scene::SceneDesc;
 use crate::scene::{ron::parse_ron_scene, scad::parse_scad};
@@ -19,6 +20,13 @@ use crate::scene::{ron::parse_ron_scene, scad::parse_scad};
 /// a release build (1.5 GB at 100 000 levels). It is reserved, not
 /// committed, until used.
 const PARSER_STACK: usize = 4 << 30;
+
+/// The largest model file that is read. Reason: a model is read whole and
+/// parsed into nodes, and a file dense with primitives takes about 40 times
+/// its size in memory (2 GB for 50 MB of `translate([x, y, z]) sphere(r);`
+/// lines), so this keeps the worst case near 10 GB; a file that is no model
+/// at all (a disk image, `/dev/zero`) is refused before it is read.
+pub const MAX_MODEL_BYTES: u64 = 256 << 20;
 
 /// The model formats, by file extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -79,7 +87,7 @@ pub fn parse_scene(name: &str, text: &str, format: Format) -> Result<SceneDesc> 
 /// If the file cannot be read, has an unknown extension, or does not parse.
 pub fn load_model(path: &Path) -> Result<Model> {
     let format = Format::of(path)?;
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_owned(), source })?;
+    let text = read_text(path, MAX_MODEL_BYTES, "model")?;
     parse_model(&path.display().to_string(), &text, format)
 }
 
@@ -89,7 +97,7 @@ pub fn load_model(path: &Path) -> Result<Model> {
 /// If the file cannot be read, has an unknown extension, or does not parse.
 pub fn load_scene(path: &Path) -> Result<SceneDesc> {
     let format = Format::of(path)?;
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_owned(), source })?;
+    let text = read_text(path, MAX_MODEL_BYTES, "model")?;
     parse_scene(&path.display().to_string(), &text, format)
 }
 
@@ -99,4 +107,49 @@ pub fn load_scene(path: &Path) -> Result<SceneDesc> {
 /// As [`load_model`], and if the model does not compile.
 pub fn load_solid(path: &Path) -> Result<Solid> {
     Solid::build(&load_model(path)?)
+}
+
+/// Reads at most `max_bytes` of a file; `what` names the kind of file in
+/// the message when it is longer.
+///
+/// # Errors
+/// If the file cannot be read or is longer than `max_bytes`.
+pub fn read_bounded(path: &Path, max_bytes: u64, what: &str) -> Result<Vec<u8>> {
+    let io = |source| Error::Io { path: path.to_owned(), source };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    // One byte past the limit tells a file at the limit from a longer one,
+    // also for files whose size is not known in advance (a pipe, a device).
+    file.take(max_bytes + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(Error::at(
+            &path.display().to_string(),
+            SourcePos::default(),
+            format!(
+                "expected a {what} file of at most {max_bytes} bytes ({} MiB), found a longer one",
+                max_bytes >> 20
+            ),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// Reads a UTF-8 text file of at most `max_bytes` (see [`read_bounded`]).
+///
+/// # Errors
+/// As [`read_bounded`], and at the first byte that is not UTF-8.
+pub fn read_text(path: &Path, max_bytes: u64, what: &str) -> Result<String> {
+    String::from_utf8(read_bounded(path, max_bytes, what)?).map_err(|e| {
+        let bytes = e.as_bytes();
+        let valid = e.utf8_error().valid_up_to();
+        let before = std::str::from_utf8(&bytes[..valid]).unwrap_or_default();
+        let line = before.matches('\n').count() + 1;
+        let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+        let pos = SourcePos::new(line as u32, before[line_start..].chars().count() as u32 + 1);
+        Error::at(
+            &path.display().to_string(),
+            pos,
+            format!("expected UTF-8 text, found the byte 0x{:02x}", bytes[valid]),
+        )
+    })
 }

@@ -89,13 +89,16 @@ pub fn rotate_axis(deg: f64, axis: DVec3) -> Result<DAffine3, GeomError> {
 /// but not zero.
 ///
 /// # Errors
-/// If a component is zero or not finite.
+/// If a component is zero or not finite, or the product of the three
+/// overflows or underflows (the map is then out of range or singular).
 pub fn scale(v: DVec3) -> Result<DAffine3, GeomError> {
     finite3("scale", v)?;
     if v.x == 0.0 || v.y == 0.0 || v.z == 0.0 {
         return Err(GeomError(format!("scale must not be zero on any axis, found {v}")));
     }
-    Ok(DAffine3::from_scale(v))
+    let a = DAffine3::from_scale(v);
+    check_invertible(&a)?;
+    Ok(a)
 }
 
 /// OpenSCAD's `mirror(n)`: a reflection in the plane through the origin
@@ -147,7 +150,12 @@ pub fn check_invertible(a: &DAffine3) -> Result<(), GeomError> {
     let m = a.matrix3;
     let scale = m.x_axis.length() * m.y_axis.length() * m.z_axis.length();
     let det = m.determinant();
-    if !det.is_finite() || !scale.is_finite() || det.abs() <= SINGULAR_REL * scale || scale == 0.0 {
+    if !det.is_finite() || !scale.is_finite() {
+        return Err(GeomError(format!(
+            "transform is out of range: expected a finite determinant, found {det:e} (volumes would overflow)"
+        )));
+    }
+    if det.abs() <= SINGULAR_REL * scale || scale == 0.0 {
         return Err(GeomError(format!(
             "transform is singular (determinant {det:e}): it would flatten the solid"
         )));

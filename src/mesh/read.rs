@@ -26,6 +26,7 @@ use std::path::Path;
 use glam::DVec3;
 
 use crate::error::{Error, SourcePos};
+use crate::load::{read_bounded, read_text};
 use crate::mesh::{Face, PolygonSoup};
 
 /// The largest coordinate magnitude a mesh file may hold. Reason: the
@@ -38,6 +39,12 @@ pub const MAX_FILE_COORD: f64 = 1e300;
 /// hostile or corrupt header can claim billions of items; beyond this the
 /// vectors grow as items actually arrive.
 pub const MAX_PREALLOC: usize = 1 << 16;
+
+/// The largest mesh file that is read. Reason: a file is read whole and
+/// takes about 6 times its size in memory once welded (290 MB for a 50 MB
+/// binary STL of a million triangles), so this keeps the worst case near
+/// 6 GB, at 20 million binary STL triangles.
+pub const MAX_MESH_BYTES: u64 = 1 << 30;
 
 /// Binary STL: the 80-byte header and the 4-byte triangle count.
 const STL_HEADER_BYTES: u64 = 84;
@@ -56,11 +63,10 @@ const BOM: char = '\u{feff}';
 pub fn read_mesh_file(path: &Path) -> Result<PolygonSoup, Error> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let source = path.display().to_string();
-    let io = |e| Error::Io { path: path.to_path_buf(), source: e };
     match ext.as_deref() {
-        Some("stl") => parse_stl(&std::fs::read(path).map_err(io)?, &source),
-        Some("off") => parse_off(&std::fs::read_to_string(path).map_err(io)?, &source),
-        Some("obj") => parse_obj(&std::fs::read_to_string(path).map_err(io)?, &source),
+        Some("stl") => parse_stl(&read_bounded(path, MAX_MESH_BYTES, "mesh")?, &source),
+        Some("off") => parse_off(&read_text(path, MAX_MESH_BYTES, "mesh")?, &source),
+        Some("obj") => parse_obj(&read_text(path, MAX_MESH_BYTES, "mesh")?, &source),
         _ => {
             Err(Error::Usage(format!("{source}: unknown mesh file extension (supported: .stl, .off, .obj)")))
         }

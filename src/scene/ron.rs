@@ -40,6 +40,7 @@ use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use crate::error::{Error, GeomError, SourcePos};
 use crate::model::{BoolOp, MeshRef, Model, ModelNode, NodeKind, Primitive};
 use crate::render::camera::{CameraSpec, DEFAULT_FOV, DEFAULT_SIZE, Fov};
+use crate::render::job::MAX_PIXELS;
 use crate::render::scene::{CutFaces, Light, LightKind, MAX_TRACE_DEPTH, Material, SceneDesc};
 use crate::render::texture::{ImageTexture, Mapping, Texture};
 use crate::transform;
@@ -882,6 +883,12 @@ impl<'de> Deserialize<'de> for CameraChecked {
         };
         let (width, height) =
             (c.width.map_or(DEFAULT_SIZE.0, |s| s.0), c.height.map_or(DEFAULT_SIZE.1, |s| s.0));
+        if u64::from(width) * u64::from(height) > MAX_PIXELS {
+            return Err(de::Error::custom(format!(
+                "{width}x{height} is {} pixels, more than the supported {MAX_PIXELS}",
+                u64::from(width) * u64::from(height)
+            )));
+        }
         if let (Some(e), Some(l)) = (eye, look_at) {
             let view = l - e;
             if view.length() == 0.0 {
