@@ -109,27 +109,34 @@ pub fn load_solid(path: &Path) -> Result<Solid> {
     Solid::build(&load_model(path)?)
 }
 
-/// Reads at most `max_bytes` of a file; `what` names the kind of file in
-/// the message when it is longer.
+/// Reads a file of at most `max_bytes`, refusing a longer one before
+/// reading it; `what` names the kind of file in the message.
 ///
 /// # Errors
 /// If the file cannot be read or is longer than `max_bytes`.
 pub fn read_bounded(path: &Path, max_bytes: u64, what: &str) -> Result<Vec<u8>> {
     let io = |source| Error::Io { path: path.to_owned(), source };
     let file = std::fs::File::open(path).map_err(io)?;
+    let too_long = |found: &str| {
+        Error::at(
+            &path.display().to_string(),
+            SourcePos::default(),
+            format!(
+                "expected a {what} file of at most {max_bytes} bytes ({} MiB), found {found}",
+                max_bytes >> 20
+            ),
+        )
+    };
+    let len = file.metadata().map_err(io)?.len();
+    if len > max_bytes {
+        return Err(too_long(&format!("{len} bytes")));
+    }
     let mut bytes = Vec::new();
     // One byte past the limit tells a file at the limit from a longer one,
     // also for files whose size is not known in advance (a pipe, a device).
     file.take(max_bytes + 1).read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 > max_bytes {
-        return Err(Error::at(
-            &path.display().to_string(),
-            SourcePos::default(),
-            format!(
-                "expected a {what} file of at most {max_bytes} bytes ({} MiB), found a longer one",
-                max_bytes >> 20
-            ),
-        ));
+        return Err(too_long("more"));
     }
     Ok(bytes)
 }
