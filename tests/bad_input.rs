@@ -347,6 +347,10 @@ fn binary_stl(count: u32, triangles: &[[[f32; 3]; 3]]) -> Vec<u8> {
     b
 }
 
+/// A broken mesh file, its text and the token its fault is reported at
+/// (none for a binary file), and what is said.
+type MeshCase<'a> = (&'a str, Option<(&'a str, &'a str)>, &'a [&'a str]);
+
 #[test]
 fn broken_meshes_from_either_format_name_both_files() {
     let dir = Dir::new("meshes");
@@ -360,8 +364,7 @@ fn broken_meshes_from_either_format_name_both_files() {
     dir.write("open.obj", open);
     let ascii = "solid s\nfacet normal 0 0 1\n outer loop\n  vertex 0 0 zz\n";
     dir.write("ascii.stl", ascii);
-    // (mesh file, where in it, what is said)
-    let cases: &[(&str, Option<(&str, &str)>, &[&str])] = &[
+    let cases: &[MeshCase] = &[
         ("cut.stl", None, &["truncated", "promises 4 triangles", "byte offset"]),
         ("index.off", Some((off, "7")), &["vertex index 7 out of range", "4 vertices"]),
         ("face.obj", Some((obj, "x")), &["expected a vertex index", "found `x`"]),
