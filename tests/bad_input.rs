@@ -133,12 +133,15 @@ fn at_start(stderr: &str, file: &str, text: &str, token: &str) {
 }
 
 /// Asserts that `stderr` reports `file` on `token` in `text`: its line, and
-/// a column from its first character to just after its last (the RON
-/// reader reports a value where it has read it, which may be at its end).
+/// a column from the white space before it to just after its last character
+/// (the RON reader reports a syntax error where the white space before the
+/// token starts, and a bad value where it has read it, which may be its end).
 #[track_caller]
 fn on_token(stderr: &str, file: &str, text: &str, token: &str) {
-    let (line, first) = token_at(text, token);
-    let last = first + token.chars().count() as u32;
+    let (line, col) = token_at(text, token);
+    let before = text[..text.find(token).expect("the token")].rsplit('\n').next().expect("a line");
+    let first = col - before.chars().rev().take_while(|c| c.is_whitespace()).count() as u32;
+    let last = col + token.chars().count() as u32;
     let (l, c) = reported(stderr, file);
     assert!(
         l == line && (first..=last).contains(&c),
@@ -196,7 +199,12 @@ fn openscad_syntax_errors_are_located_for_every_query() {
     let bad_arg = "cube(size = [1, 2]);\n";
     scad_fails_at(&dir, RENDER, "arg.scad", bad_arg, "[1, 2]", &["vector of 3 numbers", "length 2"]);
     let ron = "Union(children: [\n  Sphere(r: 1) Box(),\n])\n";
-    ron_fails_on(&dir, RAY, "comma.ron", ron, "Box", &["comma.ron:2:"]);
+    ron_fails_on(&dir, RAY, "comma.ron", ron, "Box", &["Expected comma", "found `Box`"]);
+    let ron = "Sphere(\n  r: \"one\",\n)\n";
+    ron_fails_on(&dir, VOLUME, "string.ron", ron, "\"one\"", &["Expected float", "found `\"one\"`"]);
+    let ron = "Union(children: [\n  Sphere(r: 1),\n";
+    dir.write("open.ron", ron);
+    says(&fails(&dir, &["check", "open.ron"]), &["open.ron:", "found the end of the file"]);
 }
 
 #[test]

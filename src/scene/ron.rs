@@ -428,6 +428,22 @@ pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
         let pos = SourcePos::new(e.span.start.line as u32, e.span.start.col as u32);
         let msg = match &e.code {
             ron::Error::ExceededRecursionLimit => format!("the model nests deeper than {MAX_DEPTH} levels"),
+            ron::Error::Eof => "expected a value or a closing bracket, found the end of the file".into(),
+            // The reader's own messages say what it expected; add what is there.
+            code @ (ron::Error::ExpectedFloat
+            | ron::Error::ExpectedInteger
+            | ron::Error::ExpectedBoolean
+            | ron::Error::ExpectedMapColon
+            | ron::Error::ExpectedComma
+            | ron::Error::ExpectedIdentifier
+            | ron::Error::ExpectedString
+            | ron::Error::ExpectedArray
+            | ron::Error::ExpectedArrayEnd
+            | ron::Error::ExpectedMap
+            | ron::Error::ExpectedMapEnd
+            | ron::Error::ExpectedStructLike
+            | ron::Error::ExpectedStructLikeEnd
+            | ron::Error::TrailingCharacters) => format!("{code}, found {}", found_at(text, pos)),
             code => code.to_string(),
         };
         Error::at(file, pos, msg)
@@ -469,6 +485,25 @@ pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
         FileDef::Intersection(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Intersection(x)))),
         FileDef::Difference(x) => Ok(SceneDesc::from_model(convert(file, RawNode::Difference(x)))),
     }
+}
+
+/// The token at `pos` in `text` (after any white space), quoted, for a
+/// message: a string literal, a word or number, or one other character.
+fn found_at(text: &str, pos: SourcePos) -> String {
+    let line = text.split('\n').nth(pos.line.saturating_sub(1) as usize).unwrap_or("");
+    let rest = line.chars().skip(pos.col.saturating_sub(1) as usize).collect::<String>();
+    let rest = rest.trim_start();
+    let word = |c: char| c.is_alphanumeric() || "_.+-".contains(c);
+    let token = match rest.chars().next() {
+        None if text.split('\n').skip(pos.line as usize).all(|l| l.trim().is_empty()) => {
+            return "the end of the file".into();
+        }
+        None => return "the end of the line".into(),
+        Some('"') => rest[1..].find('"').map_or(rest, |end| &rest[..end + 2]),
+        Some(c) if word(c) => rest.split(|c| !word(c)).next().unwrap_or(rest),
+        Some(c) => &rest[..c.len_utf8()],
+    };
+    format!("`{token}`")
 }
 
 /// Parses a RON model: a bare solid, or the union of a scene's objects.
