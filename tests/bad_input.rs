@@ -235,6 +235,8 @@ fn non_finite_numbers_in_every_format() {
     ron_fails_on(&dir, VOLUME, "inf.ron", inf, "(0, inf, 0)", &["finite", "inf"]);
     let csg = "union() {\n  translate([0, 1e999, 0]) cube(1);\n}\n";
     scad_fails_at(&dir, VOLUME, "huge.csg", csg, "1e999", &["`1e999`", "not finite"]);
+    let product = "sphere(r = 1e308 * 10);\n";
+    scad_fails_at(&dir, RAY, "product.scad", product, "* 10", &["`1e308 * 10` is not a finite number"]);
     // OpenSCAD has no `nan` literal: it is read as a variable, which the subset refuses.
     let word = "sphere(r = nan);\n";
     scad_fails_at(&dir, CHECK, "word.scad", word, "nan", &["variables are not supported", "`nan`"]);

@@ -302,6 +302,12 @@ impl Value {
     }
 }
 
+/// A number as a message shows it: plainly where that is short, else with
+/// an exponent (`1e308`, not 309 digits).
+fn shown(x: f64) -> String {
+    if x == 0.0 || (1e-6..1e16).contains(&x.abs()) { format!("{x}") } else { format!("{x:e}") }
+}
+
 /// `a op b` for `op` in `+ - * /`: numbers, vectors element-wise for `+ -`,
 /// and a vector scaled by a number for `*` and `/`. Recursion is bounded by
 /// the nesting of the operands, itself bounded by [`MAX_EXPR_DEPTH`].
@@ -318,7 +324,11 @@ fn arith(op: &str, a: Value, b: Value) -> Result<Value, String> {
                 "*" => x * y,
                 _ => x / y,
             };
-            if r.is_finite() { Ok(Num(r)) } else { Err(format!("`{x} {op} {y}` is not a finite number")) }
+            if r.is_finite() {
+                Ok(Num(r))
+            } else {
+                Err(format!("`{} {op} {}` is not a finite number", shown(x), shown(y)))
+            }
         }
         (List(x), List(y)) if matches!(op, "+" | "-") => {
             if x.len() != y.len() {
