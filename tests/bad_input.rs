@@ -315,6 +315,23 @@ fn degenerate_sizes_and_transforms_in_both_formats() {
 }
 
 #[test]
+fn a_model_beyond_the_coordinate_limit_names_its_farthest_leaf() {
+    let dir = Dir::new("far");
+    let scad = "union() {\n  sphere(1e99);\n  translate([0, 0, 1e200]) cube(1);\n}\n";
+    scad_fails_at(
+        &dir,
+        CHECK,
+        "far.scad",
+        scad,
+        "cube(1)",
+        &["reaches coordinate 1e200 at `box#2`", "1e100"],
+    );
+    // RON nodes carry no position after parsing: the leaf is named instead.
+    dir.write("far.ron", "Union(children: [\n  Sphere(r: 1e99),\n  Box(size: 1e200),\n])\n");
+    says(&fails(&dir, &["volume", "far.ron"]), &["far.ron: ", "1e200 at `box#2`", "1e100"]);
+}
+
+#[test]
 fn unsupported_openscad_features_are_named_at_their_keyword() {
     let dir = Dir::new("unsupported");
     let subset = "only the CSG subset";
