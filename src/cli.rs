@@ -270,8 +270,14 @@ const WATCH_POLL: std::time::Duration = std::time::Duration::from_millis(200);
 /// Runs a parsed command line, writing results to `out`.
 ///
 /// # Errors
-/// Any error of loading, input parsing or output.
+/// Any error of loading, input parsing or output (an error about a
+/// primitive of a RON file placed at its line and column, see
+/// [`crate::load::place`]).
 pub fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
+    run_command(cli, out).map_err(crate::load::place)
+}
+
+fn run_command(cli: Cli, out: &mut dyn Write) -> Result<()> {
     match cli.command {
         None => demo(out),
         Some(Command::Check { model }) => {
@@ -427,7 +433,7 @@ fn write_text(path: Option<&Path>, text: &str, out: &mut dyn Write) -> Result<()
 }
 
 fn stdout_err(e: std::io::Error) -> Error {
-    Error::Io { path: PathBuf::from("<stdout>"), source: e }
+    Error::Write { path: PathBuf::from("<stdout>"), source: e }
 }
 
 /// The one-line summary printed by `check`.
@@ -651,7 +657,7 @@ fn preview(job: &Job, model: &Path, watch: bool, out: &mut dyn Write) -> Result<
     loop {
         // While watching, a bad edit is reported and the watch goes on.
         if let Err(e) = once(out) {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", crate::load::place(e));
         }
         loop {
             std::thread::sleep(WATCH_POLL);

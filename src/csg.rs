@@ -488,18 +488,9 @@ impl Solid {
             );
         }
         for leaf in &self.leaves {
-            let size = (leaf.bounds.max - leaf.bounds.min).max_element() - 2.0 * self.tol.linear;
-            if size < MIN_SIZE {
-                return fail(
-                    leaf.pos,
-                    format!(
-                        "{} `{}` is {size:.3e} across, below the supported {MIN_SIZE:e}",
-                        leaf.prim.kind_name(),
-                        leaf.label
-                    ),
-                );
-            }
-            // An upper bound on the primitive's thinnest width in the world.
+            // An upper bound on the primitive's thinnest width in the world
+            // (first: far from the origin, the tolerance outgrows a primitive
+            // before rounding loses its bounds).
             let ext = leaf.prim.local_bounds();
             let thinnest = (ext.max - ext.min).min_element();
             let stretch = max_stretch(&leaf.world_from_local.matrix3);
@@ -512,6 +503,17 @@ impl Solid {
                         leaf.label,
                         thinnest * stretch,
                         self.tol.linear
+                    ),
+                );
+            }
+            let size = (leaf.bounds.max - leaf.bounds.min).max_element() - 2.0 * self.tol.linear;
+            if size < MIN_SIZE {
+                return fail(
+                    leaf.pos,
+                    format!(
+                        "{} `{}` is {size:.3e} across, below the supported {MIN_SIZE:e}",
+                        leaf.prim.kind_name(),
+                        leaf.label
                     ),
                 );
             }

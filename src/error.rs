@@ -8,17 +8,29 @@ use std::path::PathBuf;
 /// A place in a source file, 1-based, counted in characters.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct SourcePos {
-    /// Line number, starting at 1.
+    /// Line number, starting at 1 (0: the place is not known).
     pub line: u32,
     /// Column number, starting at 1 (in characters, not bytes).
     pub col: u32,
+    /// For a primitive of a RON file, whose reader keeps no positions past
+    /// parsing: 1 + the primitive's ordinal among the file's primitives, so
+    /// that an error found later can be placed by reading the file again
+    /// (`load::place`). 0 otherwise.
+    pub ron_leaf: u32,
 }
 
 impl SourcePos {
     /// A position at `line`, `col` (both 1-based).
     #[must_use]
     pub const fn new(line: u32, col: u32) -> Self {
-        Self { line, col }
+        Self { line, col, ron_leaf: 0 }
+    }
+
+    /// The unknown place of the `ordinal`-th primitive (from 0) of a RON
+    /// file.
+    #[must_use]
+    pub const fn ron_leaf(ordinal: u32) -> Self {
+        Self { line: 0, col: 0, ron_leaf: ordinal.saturating_add(1) }
     }
 }
 
@@ -41,10 +53,19 @@ pub enum Error {
         /// What was expected, and what was found.
         message: String,
     },
-    /// A file that could not be read or written.
+    /// A file that could not be read.
     #[error("{}: {source}", path.display())]
     Io {
         /// The path involved.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// An output file that could not be written (whatever was at its path
+    /// before is left as it was).
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        /// The path of the output.
         path: PathBuf,
         /// The underlying error.
         source: std::io::Error,

@@ -13,7 +13,8 @@ use crate::csg::Solid;
 use crate::error::{Error, Result, SourcePos};
 use crate::model::Model;
 use crate::render::scene::SceneDesc;
-use crate::scene::{ron::parse_ron_scene, scad::parse_scad};
+use crate::scene::ron::{parse_ron_scene, place_leaf};
+use crate::scene::scad::parse_scad;
 
 /// The parser thread's stack: enough for [`crate::scene::ron::MAX_DEPTH`]
 /// levels at about 15 KiB each, as measured for the serde-derived reader in
@@ -71,14 +72,41 @@ pub fn parse_model(name: &str, text: &str, format: Format) -> Result<Model> {
 pub fn parse_scene(name: &str, text: &str, format: Format) -> Result<SceneDesc> {
     let name = name.to_owned();
     let text = text.to_owned();
-    let worker = std::thread::Builder::new().stack_size(PARSER_STACK).spawn(move || match format {
+    on_parser_stack(move || match format {
         Format::Ron => parse_ron_scene(&name, &text),
         Format::Scad => parse_scad(&name, &text).map(SceneDesc::from_model),
-    });
-    match worker {
+    })
+}
+
+/// Runs `parse` on a thread with the parser's stack ([`PARSER_STACK`]).
+fn on_parser_stack<T: Send + 'static>(parse: impl FnOnce() -> Result<T> + Send + 'static) -> Result<T> {
+    match std::thread::Builder::new().stack_size(PARSER_STACK).spawn(parse) {
         Ok(handle) => handle.join().unwrap_or_else(|_| Err(Error::Usage("the model parser failed".into()))),
         Err(e) => Err(Error::Usage(format!("cannot start the model parser: {e}"))),
     }
+}
+
+/// Gives an error about a primitive of a RON file its line and column.
+///
+/// The RON reader keeps no positions past parsing, so an error found
+/// when the solid is compiled (a composed transform that is singular, a
+/// coordinate beyond the kernel's range, a primitive too small for the
+/// model) knows only the primitive's ordinal. This reads the file named in
+/// the error again and parses it up to that primitive. Any other error,
+/// or one whose file can no longer be read, is returned as it is (its
+/// message names the primitive).
+#[must_use]
+pub fn place(e: Error) -> Error {
+    let Error::At { file, pos, message } = e else { return e };
+    let path = Path::new(&file);
+    let placed = (pos.ron_leaf > 0 && matches!(Format::of(path), Ok(Format::Ron)))
+        .then(|| read_text(path, MAX_MODEL_BYTES, "model").ok())
+        .flatten()
+        .and_then(|text| {
+            let name = file.clone();
+            on_parser_stack(move || Ok(place_leaf(&name, &text, pos.ron_leaf - 1))).ok().flatten()
+        });
+    Error::At { file, pos: placed.unwrap_or(pos), message }
 }
 
 /// Reads and parses a model file.

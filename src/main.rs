@@ -27,7 +27,7 @@ fn main() -> ExitCode {
         }
         (Ok(()), Err(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
         (Ok(()), Err(e)) => {
-            eprintln!("error: <stdout>: {e}");
+            eprintln!("error: cannot write <stdout>: {e}");
             ExitCode::from(1)
         }
     }

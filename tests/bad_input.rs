@@ -326,9 +326,73 @@ fn a_model_beyond_the_coordinate_limit_names_its_farthest_leaf() {
         "cube(1)",
         &["reaches coordinate 1e200 at `box#2`", "1e100"],
     );
-    // RON nodes carry no position after parsing: the leaf is named instead.
-    dir.write("far.ron", "Union(children: [\n  Sphere(r: 1e99),\n  Box(size: 1e200),\n])\n");
-    says(&fails(&dir, &["volume", "far.ron"]), &["far.ron: ", "1e200 at `box#2`", "1e100"]);
+    let ron = "Union(children: [\n  Sphere(r: 1e99),\n  Box(size: 1e200),\n])\n";
+    dir.write("far.ron", ron);
+    let stderr = fails(&dir, &["volume", "far.ron"]);
+    at_end(&stderr, "far.ron", ron, "Box(size: 1e200)", 0);
+    says(&stderr, &["1e200 at `box#2`", "1e100"]);
+}
+
+/// Asserts that `stderr` reports `file` at the last character of the
+/// `nth` occurrence (from 0) of `token` in `text`: where the RON reader
+/// stands when it has read a primitive.
+#[track_caller]
+fn at_end(stderr: &str, file: &str, text: &str, token: &str, nth: usize) {
+    let (at, _) =
+        text.match_indices(token).nth(nth).unwrap_or_else(|| panic!("{token:?} #{nth} in {text:?}"));
+    let end = &text[..at + token.len()];
+    let line = end.matches('\n').count() as u32 + 1;
+    let col = end.rsplit('\n').next().expect("a line").chars().count() as u32;
+    assert!(
+        stderr.contains(&format!("{file}:{line}:{col}: ")),
+        "expected {file}:{line}:{col}: (the end of {token:?} #{nth}) in {stderr:?}"
+    );
+}
+
+/// Errors found only when a RON model is compiled (the reader keeps no
+/// positions past parsing) are placed at their primitive all the same, by
+/// its ordinal in the file, also when an identical primitive comes first.
+#[test]
+fn errors_found_when_compiling_a_ron_model_are_placed_at_their_primitive() {
+    let dir = Dir::new("compiled");
+    let thin = "Box(size: (1, 1, 1e-12))";
+    let text = format!("Union(children: [\n  Sphere(r: 1),\n  {thin},\n])\n");
+    dir.write("thin.ron", &text);
+    let stderr = fails(&dir, &["check", "thin.ron"]);
+    at_end(&stderr, "thin.ron", &text, thin, 0);
+    says(&stderr, &["`box#2`", "thick", "model tolerance", "vanish"]);
+
+    // Far from the origin the tolerance outgrows a small primitive (its
+    // bounds are rounded away too; the message says what is wrong).
+    let small = "Sphere(r: 2, translate: (0, 0, 5e99))";
+    let text = format!("Union(children: [\n  Sphere(r: 1e90, translate: (0, 0, 5e99)),\n  {small},\n])\n");
+    dir.write("small.ron", &text);
+    let stderr = fails(&dir, &["volume", "small.ron"]);
+    at_end(&stderr, "small.ron", &text, small, 0);
+    // The tolerance there is 64 ulps of 5e99: 64 * 2^-52 * 5e99.
+    says(&stderr, &["`sphere#2` is at most", "thick", "model tolerance 7.105e85", "vanish"]);
+
+    // Each scale is fine, their product per axis (1e-120) is not.
+    let inner = "Box(size: 2, scale: 1e-60)";
+    let text =
+        format!("Union(children: [\n  Sphere(r: 1),\n  Union(scale: 1e-60, children: [{inner}]),\n])\n");
+    dir.write("composed.ron", &text);
+    let stderr = fails(&dir, &["ray", "composed.ron", "--origin", "-5,0,0", "--dir", "1,0,0"]);
+    at_end(&stderr, "composed.ron", &text, inner, 0);
+    says(&stderr, &["singular"]);
+
+    // In a scene, primitives count across its objects: the second of two
+    // identical spheres is the one too far away.
+    let far = "Sphere(r: 1e90, translate: (0, 0, 5e99))";
+    let text = format!(
+        "Scene(\n  camera: (eye: (5, 5, 5), look_at: (0, 0, 0), fov: 40, width: 8, height: 6),\n  objects: [\n    \
+         {far},\n    Union(translate: (0, 0, 6e99), children: [\n      {far},\n    ]),\n  ],\n)\n"
+    );
+    dir.write("scene.ron", &text);
+    let stderr = fails(&dir, &["render", "scene.ron", "-o", "out.png"]);
+    at_end(&stderr, "scene.ron", &text, far, 1);
+    says(&stderr, &["beyond the supported 1e100"]);
+    assert!(!dir.0.join("out.png").exists(), "a failed render writes no image");
 }
 
 #[test]
@@ -665,10 +729,10 @@ fn every_writer_leaves_a_good_file_in_place_when_it_fails() {
         says(&stderr, &["bad.scad:1:1:"]);
         let args = with("good.scad", "nowhere/out");
         let stderr = fails(&dir, &args.iter().map(String::as_str).collect::<Vec<_>>());
-        says(&stderr, &["nowhere/out", "No such file"]);
+        says(&stderr, &["cannot write nowhere/out: ", "No such file"]);
         let args = with("good.scad", "sub");
         let stderr = fails(&dir, &args.iter().map(String::as_str).collect::<Vec<_>>());
-        says(&stderr, &["sub: ", "directory"]);
+        says(&stderr, &["cannot write sub: ", "directory"]);
         assert_eq!(std::fs::read_to_string(dir.path("out")).expect("the old output"), old, "{cmd}");
         assert_eq!(std::fs::read_to_string(dir.path("sub/keep")).expect("the folder's file"), "x", "{cmd}");
         assert_eq!(dir.entries(), before, "{cmd} left a file behind");

@@ -43,7 +43,7 @@ pub fn run(quick: bool, out: Option<&Path>, command: &str) -> Result<String> {
     // The folder first, so that a bad path fails before minutes of measuring.
     let dir = out.map(|o| o.parent().unwrap_or(Path::new("")).join(PLOT_DIR));
     if let Some(d) = &dir {
-        std::fs::create_dir_all(d).map_err(|source| Error::Io { path: d.clone(), source })?;
+        std::fs::create_dir_all(d).map_err(|source| Error::Write { path: d.clone(), source })?;
     }
     let mut sections = Vec::new();
     for f in SECTIONS {

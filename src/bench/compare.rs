@@ -159,7 +159,7 @@ impl Drop for TempDir {
 pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
     let start = Instant::now();
     let pr = |out: &mut dyn Write, s: &str| -> Result<()> {
-        out.write_all(s.as_bytes()).map_err(|e| Error::Io { path: PathBuf::from("<stdout>"), source: e })
+        out.write_all(s.as_bytes()).map_err(|e| Error::Write { path: PathBuf::from("<stdout>"), source: e })
     };
     let exe =
         std::env::current_exe().map_err(|e| Error::Usage(format!("cannot find the raycsg binary: {e}")))?;
@@ -173,7 +173,7 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
         pr(out, &format!("skipped: the mesh approach (manifold3d + Embree): {why}\n"))?;
     }
     let dir = TempDir(std::env::temp_dir().join(format!("raycsg-compare-{}", std::process::id())));
-    std::fs::create_dir_all(&dir.0).map_err(|e| Error::Io { path: dir.0.clone(), source: e })?;
+    std::fs::create_dir_all(&dir.0).map_err(|e| Error::Write { path: dir.0.clone(), source: e })?;
 
     let (w, h) = (opts.width, opts.height);
     let mut rows = Vec::new();
@@ -367,7 +367,7 @@ fn measure(
 }
 
 fn keep_files(dir: &Path, keep: &Path, name: SceneName) -> Result<()> {
-    std::fs::create_dir_all(keep).map_err(|e| Error::Io { path: keep.to_path_buf(), source: e })?;
+    std::fs::create_dir_all(keep).map_err(|e| Error::Write { path: keep.to_path_buf(), source: e })?;
     for file in [
         format!("{name}.ron"),
         format!("{name}.pov"),
@@ -377,7 +377,7 @@ fn keep_files(dir: &Path, keep: &Path, name: SceneName) -> Result<()> {
         let from = dir.join(&file);
         if from.exists() {
             std::fs::copy(&from, keep.join(&file))
-                .map_err(|e| Error::Io { path: keep.join(&file), source: e })?;
+                .map_err(|e| Error::Write { path: keep.join(&file), source: e })?;
         }
     }
     Ok(())

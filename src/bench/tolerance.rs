@@ -278,7 +278,7 @@ pub fn section(quick: bool) -> Result<Section> {
     let cases: Vec<&Case> = if quick { vec![&all[0], &all[4]] } else { all.iter().collect() };
     let budget = if quick { 5.0 } else { VOLUME_BUDGET };
     let dir = std::env::temp_dir().join(format!("raycsg-tolerance-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|source| Error::Io { path: dir.clone(), source })?;
+    std::fs::create_dir_all(&dir).map_err(|source| Error::Write { path: dir.clone(), source })?;
     let measured = measure(&cases, rels, n_rays, n_probes, vol_tol, budget, &dir);
     let _ = std::fs::remove_dir_all(&dir);
     Ok(assemble(&measured?, vol_tol, budget))
@@ -298,7 +298,7 @@ fn measure<'c>(
     for c in cases {
         let model = parse_model(c.name, &c.scad, Format::Scad)?;
         let file = dir.join(format!("case{}.scad", results.len()));
-        std::fs::write(&file, &c.scad).map_err(|source| Error::Io { path: file.clone(), source })?;
+        std::fs::write(&file, &c.scad).map_err(|source| Error::Write { path: file.clone(), source })?;
         // The same rays and points at every tolerance.
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
         let rays: Vec<Ray> = (0..n_rays)

@@ -235,7 +235,7 @@ impl Staged {
     /// If the rename fails (the temporary file is then removed).
     pub fn commit(mut self) -> Result<(), Error> {
         std::fs::rename(&self.tmp, &self.path)
-            .map_err(|source| Error::Io { path: self.path.clone(), source })?;
+            .map_err(|source| Error::Write { path: self.path.clone(), source })?;
         self.committed = true;
         Ok(())
     }
@@ -274,7 +274,7 @@ pub fn stage(
         out.into_inner().map_err(std::io::IntoInnerError::into_error)?.sync_all()
     })();
     // On failure `staged` drops here and removes the temporary file.
-    result.map(|()| staged).map_err(|source| Error::Io { path: path.to_owned(), source })
+    result.map(|()| staged).map_err(|source| Error::Write { path: path.to_owned(), source })
 }
 
 /// Writes a file through `fill` under a temporary name in the same folder,

@@ -317,6 +317,8 @@ struct Leaf {
     parent_from_local: DAffine3,
     name: Option<String>,
     material: Option<u32>,
+    /// Its ordinal among the file's primitives.
+    ordinal: u32,
 }
 
 macro_rules! checked_leaf {
@@ -328,7 +330,15 @@ macro_rules! checked_leaf {
                 let mut def = $def::deserialize(d)?;
                 let prim: Result<Primitive, GeomError> = $build(&def);
                 let prim = prim.map_err(|e| de::Error::custom(e.0))?;
+                let (ordinal, stop) = CONTEXT.with_borrow_mut(|c| {
+                    c.leaves += 1;
+                    (c.leaves - 1, c.stop_at_leaf == Some(c.leaves - 1))
+                });
+                if stop {
+                    return Err(de::Error::custom(PLACE_FOUND));
+                }
                 Ok($ty(Leaf {
+                    ordinal,
                     prim,
                     parent_from_local: def.placement(),
                     name: def.name.take(),
@@ -420,6 +430,24 @@ enum RawNode {
 /// and unreadable textures, each with the line and column where the parser
 /// found them.
 pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
+    parse_until(file, text, None)
+}
+
+/// Where the `ordinal`-th primitive (from 0) of a RON file is written (the
+/// end of its constructor, where the reader reports its other errors):
+/// found by parsing the file again, up to that primitive, since the reader
+/// keeps no positions. `None` if the file no longer has it.
+#[must_use]
+pub fn place_leaf(file: &str, text: &str, ordinal: u32) -> Option<SourcePos> {
+    match parse_until(file, text, Some(ordinal)) {
+        Err(Error::At { pos, message, .. }) if message == PLACE_FOUND => Some(pos),
+        _ => None,
+    }
+}
+
+/// [`parse_ron_scene`], stopping with [`PLACE_FOUND`] at the primitive
+/// `stop_at_leaf` if given.
+fn parse_until(file: &str, text: &str, stop_at_leaf: Option<u32>) -> Result<SceneDesc, Error> {
     let opts = ron::Options::default()
         .with_recursion_limit(STEPS_PER_NODE * MAX_DEPTH + SCENE_STEPS)
         .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
@@ -468,6 +496,8 @@ pub fn parse_ron_scene(file: &str, text: &str) -> Result<SceneDesc, Error> {
             textures: names.textures.into_keys().collect(),
             base_dir,
             meshes: Default::default(),
+            leaves: 0,
+            stop_at_leaf,
         };
     });
     let parsed = opts.from_str::<FileDef>(text);
@@ -525,7 +555,7 @@ fn convert(file: &str, raw: RawNode) -> Model {
             RawNode::Difference(_) => BoolOp::Difference,
             _ => BoolOp::Union,
         };
-        let (kind, parent_from_local, name, material, children) = match &mut node {
+        let (kind, pos, parent_from_local, name, material, children) = match &mut node {
             RawNode::Sphere(Sphere(l))
             | RawNode::Box(Cuboid(l))
             | RawNode::Cylinder(Cylinder(l))
@@ -533,6 +563,7 @@ fn convert(file: &str, raw: RawNode) -> Model {
             | RawNode::Torus(Torus(l))
             | RawNode::Mesh(Mesh(l)) => (
                 NodeKind::Primitive(l.prim.clone()),
+                SourcePos::ron_leaf(l.ordinal),
                 l.parent_from_local,
                 l.name.take(),
                 l.material,
@@ -540,13 +571,14 @@ fn convert(file: &str, raw: RawNode) -> Model {
             ),
             RawNode::Union(b) | RawNode::Intersection(b) | RawNode::Difference(b) => (
                 NodeKind::Bool(op),
+                SourcePos::default(),
                 b.parent_from_local,
                 b.def.name.take(),
                 b.def.material.map(|m| m.0),
                 std::mem::take(&mut b.def.children),
             ),
         };
-        let mut n = ModelNode::new(kind, SourcePos::default());
+        let mut n = ModelNode::new(kind, pos);
         n.parent_from_local = parent_from_local;
         n.name = name;
         n.material = material;
@@ -575,7 +607,16 @@ struct Context {
     base_dir: std::path::PathBuf,
     /// Meshes read so far, by path and flag.
     meshes: std::collections::HashMap<(std::path::PathBuf, bool), MeshRef>,
+    /// Primitives parsed so far (each one's ordinal, for its place).
+    leaves: u32,
+    /// The ordinal of the primitive at which to stop with [`PLACE_FOUND`],
+    /// when [`place_leaf`] reads the file again.
+    stop_at_leaf: Option<u32>,
 }
+
+/// The message of the error [`place_leaf`] provokes to learn where the
+/// parser is (no user-facing message is ever this).
+const PLACE_FOUND: &str = "\u{0}place found";
 
 thread_local! {
     static CONTEXT: std::cell::RefCell<Context> = std::cell::RefCell::default();

@@ -136,7 +136,7 @@ pub fn prepare(name: SceneName, dir: &Path, w: u32, h: u32) -> Result<Prepared> 
     let ron = dir.join(format!("{name}.ron"));
     let pov = dir.join(format!("{name}.pov"));
     for (path, text) in [(&ron, &ron_text), (&pov, &pov_text)] {
-        std::fs::write(path, text).map_err(|e| Error::Io { path: path.clone(), source: e })?;
+        std::fs::write(path, text).map_err(|e| Error::Write { path: path.clone(), source: e })?;
     }
     let primitives = desc.objects.iter().map(count_primitives).sum();
     let solid = without_ground(&desc);
