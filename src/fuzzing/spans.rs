@@ -161,7 +161,7 @@ fn raw_list(b: &mut Bytes, list: u32, eps: f64) -> Vec<Span> {
 
 fn gen_expr(b: &mut Bytes, depth: usize) -> Expr {
     let tag = b.u8();
-    if depth >= 3 || tag % 4 == 0 {
+    if depth >= 3 || tag.is_multiple_of(4) {
         return List(usize::from(tag / 4) % 3);
     }
     let o = [BoolOp::Union, BoolOp::Intersection, BoolOp::Difference][usize::from(tag / 4) % 3];
