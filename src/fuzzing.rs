@@ -8,7 +8,9 @@
 //! * [`scad`] and [`ron`]: the reader never panics nor overflows its stack;
 //!   an error names the file and a line that exists (or line 0, "place
 //!   unknown"); a model that loads is a well-formed tree, and a solid built
-//!   from it gives regular spans (sorted, disjoint, no NaN) for a few rays.
+//!   from it gives regular spans (sorted, disjoint, no NaN) for a few rays;
+//!   every primitive of a RON model is found again at a line of the text
+//!   ([`place_leaf`], which places errors found when compiling).
 //! * [`classify`]: the bytes draw a small CSG tree from a bounded domain of
 //!   good numbers (spheres, boxes, cylinders, cones and tori, sizes and
 //!   offsets on a quarter grid, angles from a short list, non-singular
@@ -55,6 +57,7 @@ use crate::mesh::{PolygonSoup, from_soup};
 use crate::model::{Model, NodeKind};
 use crate::query::Class;
 use crate::ray::Ray;
+use crate::scene::ron::place_leaf;
 use crate::scene::scad::parse_scad;
 use crate::span::SpanList;
 use crate::tol::{MAX_COORD, MIN_SIZE, Tolerance};
@@ -75,6 +78,9 @@ const OBJ_NAME: &str = "fuzz.obj";
 /// compared: near a tangency a rounding-level change of a surface moves the
 /// ends by up to about the square root of it, far more than one tolerance.
 const PROBE_MARGIN: f64 = 1e3;
+
+/// RON primitives placed again per input, at most (each is a parse).
+const MAX_PLACED: usize = 8;
 
 /// Slack on the sign of `normal · dir` at span ends (normals are unit).
 const NORMAL_SLACK: f64 = 1e-6;
@@ -377,6 +383,13 @@ fn check_loaded(text: &str, name: &str, result: Result<Model, Error>) {
             match Solid::build(&model) {
                 Ok(solid) => check_solid(&solid, text),
                 Err(e) => check_error(&e, text, name),
+            }
+            // A RON primitive's place is found again by parsing up to it.
+            for node in model.nodes.iter().filter(|n| n.pos.ron_leaf > 0).take(MAX_PLACED) {
+                let pos = place_leaf(name, text, node.pos.ron_leaf - 1)
+                    .unwrap_or_else(|| panic!("no place for RON primitive {}\n{text:?}", node.pos.ron_leaf));
+                check_error(&Error::at(name, pos, "placed"), text, name);
+                assert!(pos.line > 0, "RON primitive {} placed at line 0\n{text:?}", node.pos.ron_leaf);
             }
         }
         Err(e) => check_error(&e, text, name),
