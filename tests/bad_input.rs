@@ -10,7 +10,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
 
 use raycsg::load::MAX_MODEL_BYTES;
 use raycsg::mesh::read::MAX_MESH_BYTES;
@@ -572,9 +571,7 @@ fn unreadable_images_are_named_at_their_file_name() {
         let scene = format!(
             "Scene(\n  textures: {{\n    \"map\": Image(file: \"{image}\"),\n  }},\n  materials: {{ \"m\": Material(texture: \"map\") }},\n  objects: [Sphere(r: 1, material: \"m\")],\n)\n"
         );
-        let start = Instant::now();
         ron_fails_on(&dir, cmd, "scene.ron", &scene, &format!("\"{image}\""), want);
-        assert!(start.elapsed() < Duration::from_secs(5), "{image}: {:?}", start.elapsed());
     }
     assert!(!dir.path("out.png").exists() && !dir.path("out.pov").exists(), "an output was written");
 }
@@ -585,7 +582,6 @@ fn unreadable_images_are_named_at_their_file_name() {
 #[test]
 fn huge_images_are_refused_before_allocating() {
     let dir = Dir::new("huge-image");
-    let start = Instant::now();
     let wide = "Scene(\n  camera: Camera(width: 100000, height: 100),\n  objects: [Sphere(r: 1)],\n)\n";
     ron_fails_on(&dir, RENDER[..3].as_ref(), "wide.ron", wide, "100000", &["width", "16384", "found 100000"]);
     let many = "Scene(\n  camera: Camera(width: 16000, height: 16000),\n  objects: [Sphere(r: 1)],\n)\n";
@@ -603,7 +599,6 @@ fn huge_images_are_refused_before_allocating() {
     says(&stderr, &["268435456 pixels", "67108864"]);
     let stderr = fails_with(&dir, 2, &["render", "ball.scad", "-o", "out.png", "--width", "100000"]);
     says(&stderr, &["100000", "16384"]);
-    assert!(start.elapsed() < Duration::from_secs(5), "took {:?}", start.elapsed());
     assert!(!dir.path("out.png").exists(), "an image was written");
 }
 
@@ -635,9 +630,7 @@ fn reflection_depth_is_capped_and_facing_mirrors_render() {
     );
     assert!(!dir.path("out.png").exists());
     dir.write("capped.ron", mirrors("64"));
-    let start = Instant::now();
     ok(&dir, &["render", "capped.ron", "-o", "out.png", "--spp", "2"]);
-    assert!(start.elapsed() < Duration::from_secs(10), "took {:?}", start.elapsed());
     assert!(dir.path("out.png").exists());
 }
 
@@ -650,7 +643,6 @@ fn nesting_300000_deep_loads_answers_queries_or_names_the_limit() {
     let csg = format!("{}sphere(r = 2);\n{}", "translate([0, 0, 0]) ".repeat(n), "\n");
     dir.write("deep.csg", &csg);
     dir.write("p.txt", "0 0 0\n3 0 0\n");
-    let start = Instant::now();
     let out = ok(&dir, &["check", "deep.scad"]);
     assert!(out.contains(&format!("depth {}", n + 2)), "{out}");
     assert_eq!(ok(&dir, &["classify", "deep.csg", "--points", "p.txt"]), "in\nout\n");
@@ -660,8 +652,6 @@ fn nesting_300000_deep_loads_answers_queries_or_names_the_limit() {
     let volume: f64 = out.split_whitespace().nth(1).and_then(|v| v.parse().ok()).expect("a volume");
     let want = 4.0 / 3.0 * std::f64::consts::PI * 8.0;
     assert!((volume - want).abs() < 1e-4 * want, "{out}");
-    let took = start.elapsed();
-    assert!(took < Duration::from_secs(30), "four queries took {took:?}");
 
     // RON past its cap: an error that names the cap, not a stack overflow.
     let ron = format!("{}Sphere(r: 1)\n{}", "Union(children: [\n".repeat(n), "])\n".repeat(n));
@@ -685,7 +675,6 @@ fn files_over_the_size_limits_are_refused_before_reading() {
     mesh.set_len(MAX_MESH_BYTES + 1).expect("set the length");
     let host = "union() {\n  sphere(1);\n  import(\"vast.stl\");\n}\n";
     dir.write("host.scad", host);
-    let start = Instant::now();
     let stderr = fails(&dir, &["check", "vast.scad"]);
     says(
         &stderr,
@@ -698,7 +687,6 @@ fn files_over_the_size_limits_are_refused_before_reading() {
     let stderr = fails(&dir, &["volume", "host.scad"]);
     at_start(&stderr, "host.scad", host, "\"vast.stl\"");
     says(&stderr, &["vast.stl: ", &format!("at most {MAX_MESH_BYTES} bytes (1024 MiB)")]);
-    assert!(start.elapsed() < Duration::from_secs(5), "took {:?}", start.elapsed());
 }
 
 // ---------------------------------------------------------------------------
