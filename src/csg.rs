@@ -17,7 +17,7 @@ use crate::error::{Error, SourcePos};
 use crate::mesh::trimesh::TriMesh;
 use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
-use crate::shape::Precision;
+use crate::shape::{FLAT_NORMALS, Precision};
 use crate::span::{Hit, INLINE_SPANS, Part, Span, SpanList};
 use crate::tol::{MAX_COORD, MAX_REL_MODEL, MIN_SIZE, REL_MODEL, TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
@@ -53,6 +53,10 @@ pub struct Leaf {
     center: DVec3,
     /// The diagonal of the local bounds.
     size: f64,
+    /// The world normals of the flat parts (see [`Primitive::flat_part`]),
+    /// mapped once as [`Leaf::normal`] maps any other: a hit on a face or a
+    /// cap costs a lookup.
+    flat_normals: [DVec3; 6],
 }
 
 impl Leaf {
@@ -163,6 +167,9 @@ impl Leaf {
     /// The outward unit normal of this leaf at world point `p` on `part`.
     #[must_use]
     pub fn normal(&self, p: DVec3, part: crate::span::Part) -> DVec3 {
+        if let Some(k) = self.prim.flat_part(part) {
+            return self.flat_normals[k];
+        }
         let local = self.local_from_world.transform_point3(p);
         (self.world_normal_from_local * self.prim.local_normal(local, part)).normalize_or_zero()
     }
@@ -400,11 +407,13 @@ impl Solid {
                         (None, None) => format!("{kind}#{}", id + 1),
                     };
                     let local = prim.local_bounds();
+                    let world_normal_from_local = local_from_world.matrix3.transpose();
                     leaves.push(Leaf {
                         prim,
                         world_from_local,
                         local_from_world,
-                        world_normal_from_local: local_from_world.matrix3.transpose(),
+                        world_normal_from_local,
+                        flat_normals: FLAT_NORMALS.map(|n| (world_normal_from_local * n).normalize_or_zero()),
                         bounds: local.transformed(&world_from_local),
                         label,
                         pos: m.pos,

@@ -88,6 +88,11 @@ pub(crate) fn clip_slab(
     (s.t0 <= s.t1).then_some(s)
 }
 
+/// The local normals of the flat parts, by [`Primitive::flat_part`]: the
+/// box faces −x, +x, −y, +y, −z, +z (the caps of cylinders and cones are
+/// the last two).
+pub const FLAT_NORMALS: [DVec3; 6] = [DVec3::NEG_X, DVec3::X, DVec3::NEG_Y, DVec3::Y, DVec3::NEG_Z, DVec3::Z];
+
 /// The whole line, as a starting interval for clipping.
 pub(crate) fn everywhere(part: Part) -> LocalSpan {
     LocalSpan { t0: f64::NEG_INFINITY, p0: part, t1: f64::INFINITY, p1: part }
@@ -112,6 +117,27 @@ impl Primitive {
             Self::Cone { r0, r1, z0, z1 } => cone::span(r0, r1, z0, z1, o, d, prec),
             Self::Mesh(_) => panic!("a mesh has several spans: call TriMesh::spans"),
             Self::Torus { .. } => panic!("a torus has up to two spans: call torus::spans"),
+        }
+    }
+
+    /// For a part whose [`Primitive::local_normal`] is the same at every
+    /// point (a box face, a cap), its index in [`FLAT_NORMALS`], which holds
+    /// that normal.
+    #[must_use]
+    #[inline]
+    pub fn flat_part(&self, part: Part) -> Option<usize> {
+        match (self, part) {
+            (Self::Cuboid { .. }, Part::NegX) => Some(0),
+            (Self::Cuboid { .. }, Part::PosX) => Some(1),
+            (Self::Cuboid { .. }, Part::NegY) => Some(2),
+            (Self::Cuboid { .. }, Part::PosY) => Some(3),
+            (Self::Cuboid { .. }, Part::NegZ) | (Self::Cylinder { .. } | Self::Cone { .. }, Part::Bottom) => {
+                Some(4)
+            }
+            (Self::Cuboid { .. }, Part::PosZ) | (Self::Cylinder { .. } | Self::Cone { .. }, Part::Top) => {
+                Some(5)
+            }
+            _ => None,
         }
     }
 
