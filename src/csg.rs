@@ -658,7 +658,7 @@ impl Solid {
 
     /// [`Solid::spans`] with reusable buffers.
     pub fn spans_with(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> SpanList {
-        self.walk(ray, lo, hi, Want::All, scratch).0
+        self.walk(ray, lo, hi, None, Want::All, scratch).0
     }
 
     /// The first crossing of the solid's surface by `ray` after `lo`, and
@@ -668,23 +668,39 @@ impl Solid {
     /// and stop once their first end is settled; when a boolean above them
     /// removes that end, the walk goes on from where the answer was exact.
     pub fn first_crossing(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> Option<(Hit, bool)> {
+        let window = self.bounds().clip(ray, lo, hi)?;
+        self.first_crossing_clipped(ray, lo, hi, window, scratch)
+    }
+
+    /// [`Solid::first_crossing`] for a caller that has clipped the ray to
+    /// the solid's bounds already (to cull the solid): `window` is what
+    /// `self.bounds().clip(ray, lo, hi)` gave, and the walk starts from it
+    /// instead of clipping again.
+    pub fn first_crossing_clipped(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        window: (f64, f64),
+        scratch: &mut Scratch,
+    ) -> Option<(Hit, bool)> {
+        debug_assert_eq!(self.bounds().clip(ray, lo, hi), Some(window), "not the solid's clipped window");
+        let root = self.root?;
         // A lone convex primitive: its one span, without a list.
-        if let Some(root) = self.root
-            && let Kind::Leaf(l) = self.nodes[root as usize].kind
+        if let Kind::Leaf(l) = self.nodes[root as usize].kind
             && self.leaves[l as usize].prim.is_convex()
         {
-            let (lo_box, hi_box) = self.nodes[root as usize].bounds.clip(ray, lo, hi)?;
             let eps = self.tol.for_ray(ray.origin);
-            let s = self.leaves[l as usize].span(l, ray, lo_box, hi_box, eps)?;
+            let s = self.leaves[l as usize].span(l, ray, window.0, window.1, eps)?;
             return if s.enter.t > lo {
                 Some((s.enter, true))
             } else {
                 (s.exit.t > lo).then_some((s.exit, false))
             };
         }
-        let mut from = lo;
+        let (mut from, mut clipped) = (lo, Some(window));
         loop {
-            let (spans, reach) = self.walk(ray, from, hi, Want::First, scratch);
+            let (spans, reach) = self.walk(ray, from, hi, clipped.take(), Want::First, scratch);
             // Ends before `from` are not exact on a later pass; the first
             // pass found none in `[lo, from)`.
             let found = first_end_after(&spans, lo, from);
@@ -702,13 +718,24 @@ impl Solid {
 
     /// Classifies `ray` over `[lo, hi]`: its spans, and how far they are
     /// exact (`[lo, reach)`; infinite when they are exact on the window).
+    /// `clipped` is the window clipped to the solid's bounds, if the caller
+    /// has it.
     #[inline(always)]
-    fn walk(&self, ray: &Ray, lo: f64, hi: f64, want: Want, scratch: &mut Scratch) -> (SpanList, f64) {
+    fn walk(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        clipped: Option<(f64, f64)>,
+        want: Want,
+        scratch: &mut Scratch,
+    ) -> (SpanList, f64) {
         let Some(root) = self.root else { return (SpanList::new(), f64::INFINITY) };
         let eps = self.tol.for_ray(ray.origin);
+        let clip_root = || clipped.or_else(|| self.nodes[root as usize].bounds.clip(ray, lo, hi));
         // A lone primitive needs no frames.
         if let Kind::Leaf(l) = self.nodes[root as usize].kind {
-            let spans = match self.nodes[root as usize].bounds.clip(ray, lo, hi) {
+            let spans = match clip_root() {
                 Some((lo, hi)) => self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare),
                 None => SpanList::new(),
             };
@@ -719,7 +746,10 @@ impl Solid {
         scratch.bvh_work.clear();
         // `value` carries a finished node's spans, and how far they are
         // exact, up to its parent frame.
-        let mut value = self.enter(root, ray, lo, hi, eps, want, scratch);
+        let mut value = match clip_root() {
+            Some(window) => self.enter_within(root, ray, window, eps, want, scratch),
+            None => Some(SpanList::new()),
+        };
         // How far `value` is exact: only a finished frame can stop short.
         let mut reach = f64::INFINITY;
         loop {
@@ -812,10 +842,25 @@ impl Solid {
         want: Want,
         scratch: &mut Scratch,
     ) -> Option<SpanList> {
+        match self.nodes[id as usize].bounds.clip(ray, lo, hi) {
+            Some(window) => self.enter_within(id, ray, window, eps, want, scratch),
+            None => Some(SpanList::new()),
+        }
+    }
+
+    /// [`Solid::enter`] once the ray is clipped to the node's bounds: over
+    /// `(lo, hi)`, the part of the window inside them.
+    #[inline]
+    fn enter_within(
+        &self,
+        id: u32,
+        ray: &Ray,
+        (lo, hi): (f64, f64),
+        eps: f64,
+        want: Want,
+        scratch: &mut Scratch,
+    ) -> Option<SpanList> {
         let node = &self.nodes[id as usize];
-        let Some((lo, hi)) = node.bounds.clip(ray, lo, hi) else {
-            return Some(SpanList::new());
-        };
         match node.kind {
             Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare)),
             Kind::Bool(_) => {

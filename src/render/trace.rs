@@ -143,7 +143,8 @@ pub struct Tracer<'s> {
     shading: Shading,
     /// The scene tolerance secondary rays start off their surface by.
     offset: f64,
-    /// Each object's bounds.
+    /// Each object's bounds: its solid's, so that a ray clipped to them is
+    /// clipped for [`crate::csg::Solid::first_crossing_clipped`].
     bounds: Vec<Aabb>,
     /// Per light, per object: what a shadow ray tests before classifying
     /// the object, in one array so that the loop over objects reads one
@@ -297,10 +298,10 @@ impl<'s> Tracer<'s> {
             // cheaper than setting up a classification. (Visiting objects
             // in the order of their boxes along the ray was measured: the
             // sort costs more than it saves.)
-            if self.bounds[k].clip(ray, 0.0, best_t).is_none() {
+            let Some(window) = self.bounds[k].clip(ray, 0.0, best_t) else {
                 continue;
-            }
-            let crossing = o.solid.first_crossing(ray, 0.0, best_t, scratch);
+            };
+            let crossing = o.solid.first_crossing_clipped(ray, 0.0, best_t, window, scratch);
             // Faces of two objects within the tolerance of each other are
             // one face: the ray enters the next object there, so an entry
             // beats an exit (glass standing on a floor shows the floor, and
@@ -422,13 +423,16 @@ impl<'s> Tracer<'s> {
             }
             // Seen from a point light, an object fills at most the cone
             // around its bounding sphere: a dot product rules most out.
-            if -dir.dot(b.axis) < b.min_cos || b.bounds.clip(&ray, 0.0, dist).is_none() {
+            if -dir.dot(b.axis) < b.min_cos {
                 continue;
             }
+            let Some(window) = b.bounds.clip(&ray, 0.0, dist) else {
+                continue;
+            };
             let o = &self.scene.objects[k];
             // The first crossing decides, unless it transmits: then every
             // span along the way passes its share.
-            match o.solid.first_crossing(&ray, 0.0, dist, scratch) {
+            match o.solid.first_crossing_clipped(&ray, 0.0, dist, window, scratch) {
                 Some((hit, _)) if hit.t < dist => {
                     if self.scene.material(self.material_ref(k, &hit)).transmit <= 0.0 {
                         return 0.0;
