@@ -745,23 +745,26 @@ impl Solid {
         scratch.cands.clear();
         scratch.bvh_work.clear();
         // `value` carries a finished node's spans, and how far they are
-        // exact, up to its parent frame.
-        let mut value = match clip_root() {
-            Some(window) => self.enter_within(root, ray, window, eps, want, scratch),
-            None => Some(SpanList::new()),
+        // exact, up to its parent frame; it stays in place, and lists are
+        // swapped in and out of it rather than moved through returns.
+        let mut value = SpanList::new();
+        // Whether the top frame is to descend into its next child (else
+        // `value` holds a finished node's spans).
+        let mut descend = match clip_root() {
+            Some(window) => self.enter_within(root, ray, window, eps, want, scratch, &mut value),
+            None => false,
         };
         // How far `value` is exact: only a finished frame can stop short.
         let mut reach = f64::INFINITY;
         loop {
-            let Some(v) = value.take() else {
-                // A frame was pushed: descend into its next child.
-                let f = scratch.stack.last().expect("a frame was just pushed");
+            if descend {
+                let f = scratch.stack.last().expect("a frame is open");
                 let child = scratch.cands[f.next as usize];
                 let (lo, hi) = (f.lo, f.hi);
-                value = self.enter(child, ray, lo, hi, eps, want, scratch);
+                descend = self.enter(child, ray, lo, hi, eps, want, scratch, &mut value);
                 continue;
-            };
-            let Some(f) = scratch.stack.last_mut() else { return (v, reach) };
+            }
+            let Some(f) = scratch.stack.last_mut() else { return (value, reach) };
             let f: &mut Frame = f;
             let Kind::Bool(op) = self.nodes[f.node as usize].kind else {
                 unreachable!("only booleans push frames")
@@ -770,32 +773,25 @@ impl Solid {
             reach = f64::INFINITY;
             let first = f.next == f.start;
             let spare = &mut scratch.spare;
+            // What is left in `value` is spent: the next leaf's spans replace
+            // it, keeping its buffer for reuse.
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
-                replace_spare(spare, &mut f.acc, v);
+                std::mem::swap(&mut f.acc, &mut value);
             } else if op == BoolOp::Union && f.lazy.is_none() {
                 // Gathered unsorted and merged once when the union completes:
                 // folding pairwise would be quadratic in the children hit.
-                if !f.acc.spilled() && f.acc.len() + v.len() > INLINE_SPANS {
+                if !f.acc.spilled() && f.acc.len() + value.len() > INLINE_SPANS {
                     let mut room = take_spare(spare);
                     room.append_unsorted(&f.acc);
                     f.acc = room;
                 }
-                f.acc.append_unsorted(&v);
-                if v.spilled() {
-                    give_spare(spare, v);
-                }
-            } else {
-                if !v.is_empty() || op == BoolOp::Intersection {
-                    // A lazy union keeps its spans merged, to see when its
-                    // first end is settled (few children are visited
-                    // before it is).
-                    let mut out = take_spare(spare);
-                    f.acc.combine_into(&v, op, eps, &mut out);
-                    replace_spare(spare, &mut f.acc, out);
-                }
-                if v.spilled() {
-                    give_spare(spare, v);
-                }
+                f.acc.append_unsorted(&value);
+            } else if !value.is_empty() || op == BoolOp::Intersection {
+                // A lazy union keeps its spans merged, to see when its first
+                // end is settled (few children are visited before it is).
+                let mut out = take_spare(spare);
+                f.acc.combine_into(&value, op, eps, &mut out);
+                replace_spare(spare, &mut f.acc, out);
             }
             f.next += 1;
             let mut done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
@@ -803,17 +799,23 @@ impl Solid {
                 let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
                 done = !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands);
             }
+            descend = !done;
             if done {
-                let mut f = scratch.stack.pop().expect("frame exists");
-                scratch.cands.truncate(f.start as usize);
-                if let Some(base) = f.lazy {
+                std::mem::swap(&mut f.acc, &mut value);
+                if f.acc.spilled() {
+                    give_spare(spare, std::mem::take(&mut f.acc));
+                }
+                let (start, lazy) = (f.start, f.lazy);
+                reach = f.reach;
+                // Dropped in place: its list is inline and empty now.
+                scratch.stack.truncate(scratch.stack.len() - 1);
+                scratch.cands.truncate(start as usize);
+                if let Some(base) = lazy {
                     scratch.bvh_work.truncate(base as usize);
                 }
                 if op == BoolOp::Union {
-                    f.acc.regularize(eps);
+                    value.regularize(eps);
                 }
-                reach = f.reach;
-                value = Some(f.acc);
             } else if op != BoolOp::Union {
                 // The result lies within the accumulated spans, and is exact
                 // only before `reach`: later operands need only be
@@ -826,10 +828,11 @@ impl Solid {
         }
     }
 
-    /// Starts evaluating `node` over `[lo, hi]`: returns its spans (exact on
-    /// the whole window) at once for a leaf, a bounding-box miss or a union
-    /// none of whose children the ray meets; otherwise pushes a frame and
-    /// returns None.
+    /// Starts evaluating `node` over `[lo, hi]`: puts its spans (exact on
+    /// the whole window) in `value` at once for a leaf, a bounding-box miss
+    /// or a union none of whose children the ray meets, and returns false;
+    /// otherwise pushes a frame and returns true. What `value` held is
+    /// spent (its buffer is kept for reuse).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn enter(
@@ -841,15 +844,20 @@ impl Solid {
         eps: f64,
         want: Want,
         scratch: &mut Scratch,
-    ) -> Option<SpanList> {
+        value: &mut SpanList,
+    ) -> bool {
         match self.nodes[id as usize].bounds.clip(ray, lo, hi) {
-            Some(window) => self.enter_within(id, ray, window, eps, want, scratch),
-            None => Some(SpanList::new()),
+            Some(window) => self.enter_within(id, ray, window, eps, want, scratch, value),
+            None => {
+                value.clear();
+                false
+            }
         }
     }
 
     /// [`Solid::enter`] once the ray is clipped to the node's bounds: over
     /// `(lo, hi)`, the part of the window inside them.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     fn enter_within(
         &self,
@@ -859,10 +867,15 @@ impl Solid {
         eps: f64,
         want: Want,
         scratch: &mut Scratch,
-    ) -> Option<SpanList> {
+        value: &mut SpanList,
+    ) -> bool {
         let node = &self.nodes[id as usize];
         match node.kind {
-            Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare)),
+            Kind::Leaf(l) => {
+                let spans = self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare);
+                replace_spare(&mut scratch.spare, value, spans);
+                false
+            }
             Kind::Bool(_) => {
                 let start = scratch.cands.len() as u32;
                 let lazy = match node.bvh {
@@ -885,7 +898,8 @@ impl Solid {
                 };
                 let end = scratch.cands.len() as u32;
                 if lazy.is_none() && end == start {
-                    return Some(SpanList::new());
+                    value.clear();
+                    return false;
                 }
                 scratch.stack.push(Frame {
                     node: id,
@@ -904,10 +918,11 @@ impl Solid {
                     if !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands) {
                         scratch.stack.pop();
                         scratch.bvh_work.truncate(base as usize);
-                        return Some(SpanList::new());
+                        value.clear();
+                        return false;
                     }
                 }
-                None
+                true
             }
         }
     }
