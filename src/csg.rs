@@ -230,6 +230,9 @@ pub struct Solid {
     leaves: Vec<Leaf>,
     /// `None` for the empty solid.
     root: Option<u32>,
+    /// The leaf, when the solid is one convex primitive: its first crossing
+    /// is an end of its one span.
+    lone_convex: Option<u32>,
     tol: Tolerance,
     model_depth: usize,
     tree_depth: usize,
@@ -583,8 +586,13 @@ impl Solid {
                 nodes[i].bvh = Some(build_bvh(items, &mut bvh, &mut bvh_items));
             }
         }
+        let lone_convex = match nodes.first() {
+            Some(&Node { kind: Kind::Leaf(l), .. }) if leaves[l as usize].prim.is_convex() => Some(l),
+            _ => None,
+        };
         Self {
             root: root.map(|_| 0),
+            lone_convex,
             nodes,
             children,
             bvh,
@@ -676,6 +684,7 @@ impl Solid {
     /// the solid's bounds already (to cull the solid): `window` is what
     /// `self.bounds().clip(ray, lo, hi)` gave, and the walk starts from it
     /// instead of clipping again.
+    #[inline]
     pub fn first_crossing_clipped(
         &self,
         ray: &Ray,
@@ -685,11 +694,8 @@ impl Solid {
         scratch: &mut Scratch,
     ) -> Option<(Hit, bool)> {
         debug_assert_eq!(self.bounds().clip(ray, lo, hi), Some(window), "not the solid's clipped window");
-        let root = self.root?;
         // A lone convex primitive: its one span, without a list.
-        if let Kind::Leaf(l) = self.nodes[root as usize].kind
-            && self.leaves[l as usize].prim.is_convex()
-        {
+        if let Some(l) = self.lone_convex {
             let eps = self.tol.for_ray(ray.origin);
             let s = self.leaves[l as usize].span(l, ray, window.0, window.1, eps)?;
             return if s.enter.t > lo {
@@ -698,6 +704,18 @@ impl Solid {
                 (s.exit.t > lo).then_some((s.exit, false))
             };
         }
+        self.walk_first_crossing(ray, lo, hi, window, scratch)
+    }
+
+    /// [`Solid::first_crossing_clipped`] by walking the tree.
+    fn walk_first_crossing(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        window: (f64, f64),
+        scratch: &mut Scratch,
+    ) -> Option<(Hit, bool)> {
         let (mut from, mut clipped) = (lo, Some(window));
         loop {
             let (spans, reach) = self.walk(ray, from, hi, clipped.take(), Want::First, scratch);
