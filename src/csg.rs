@@ -294,6 +294,19 @@ fn replace_spare(spare: &mut Vec<SpanList>, slot: &mut SpanList, new: SpanList) 
     }
 }
 
+/// Moves the spans of `from` into `to`, whose own are spent, leaving `from`
+/// spent: an inline `to` is overwritten (one copy, cheaper than swapping
+/// the lists), a spilled one is swapped with `from`, so that its buffer is
+/// kept for reuse.
+#[inline]
+fn hand_over(to: &mut SpanList, from: &mut SpanList) {
+    if to.spilled() {
+        std::mem::swap(to, from);
+    } else {
+        *to = std::mem::take(from);
+    }
+}
+
 /// What a classification must deliver.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Want {
@@ -794,7 +807,7 @@ impl Solid {
             // What is left in `value` is spent: the next leaf's spans replace
             // it, keeping its buffer for reuse.
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
-                std::mem::swap(&mut f.acc, &mut value);
+                hand_over(&mut f.acc, &mut value);
             } else if op == BoolOp::Union && f.lazy.is_none() {
                 // Gathered unsorted and merged once when the union completes:
                 // folding pairwise would be quadratic in the children hit.
@@ -819,7 +832,7 @@ impl Solid {
             }
             descend = !done;
             if done {
-                std::mem::swap(&mut f.acc, &mut value);
+                hand_over(&mut value, &mut f.acc);
                 if f.acc.spilled() {
                     give_spare(spare, std::mem::take(&mut f.acc));
                 }
