@@ -17,7 +17,7 @@ use crate::error::{Error, SourcePos};
 use crate::mesh::trimesh::TriMesh;
 use crate::model::{BoolOp, Model, NodeKind, Primitive, Rgba};
 use crate::ray::Ray;
-use crate::shape::Precision;
+use crate::shape::{FLAT_NORMALS, Precision};
 use crate::span::{Hit, INLINE_SPANS, Part, Span, SpanList};
 use crate::tol::{MAX_COORD, MAX_REL_MODEL, MIN_SIZE, REL_MODEL, TANGENT_ULPS, Tolerance};
 use crate::transform::check_invertible;
@@ -53,6 +53,10 @@ pub struct Leaf {
     center: DVec3,
     /// The diagonal of the local bounds.
     size: f64,
+    /// The world normals of the flat parts (see [`Primitive::flat_part`]),
+    /// mapped once as [`Leaf::normal`] maps any other: a hit on a face or a
+    /// cap costs a lookup.
+    flat_normals: [DVec3; 6],
 }
 
 impl Leaf {
@@ -163,6 +167,9 @@ impl Leaf {
     /// The outward unit normal of this leaf at world point `p` on `part`.
     #[must_use]
     pub fn normal(&self, p: DVec3, part: crate::span::Part) -> DVec3 {
+        if let Some(k) = self.prim.flat_part(part) {
+            return self.flat_normals[k];
+        }
         let local = self.local_from_world.transform_point3(p);
         (self.world_normal_from_local * self.prim.local_normal(local, part)).normalize_or_zero()
     }
@@ -223,6 +230,9 @@ pub struct Solid {
     leaves: Vec<Leaf>,
     /// `None` for the empty solid.
     root: Option<u32>,
+    /// The leaf, when the solid is one convex primitive: its first crossing
+    /// is an end of its one span.
+    lone_convex: Option<u32>,
     tol: Tolerance,
     model_depth: usize,
     tree_depth: usize,
@@ -281,6 +291,19 @@ fn replace_spare(spare: &mut Vec<SpanList>, slot: &mut SpanList, new: SpanList) 
         give_spare(spare, std::mem::replace(slot, new));
     } else {
         *slot = new;
+    }
+}
+
+/// Moves the spans of `from` into `to`, whose own are spent, leaving `from`
+/// spent: an inline `to` is overwritten (one copy, cheaper than swapping
+/// the lists), a spilled one is swapped with `from`, so that its buffer is
+/// kept for reuse.
+#[inline]
+fn hand_over(to: &mut SpanList, from: &mut SpanList) {
+    if to.spilled() {
+        std::mem::swap(to, from);
+    } else {
+        *to = std::mem::take(from);
     }
 }
 
@@ -400,11 +423,13 @@ impl Solid {
                         (None, None) => format!("{kind}#{}", id + 1),
                     };
                     let local = prim.local_bounds();
+                    let world_normal_from_local = local_from_world.matrix3.transpose();
                     leaves.push(Leaf {
                         prim,
                         world_from_local,
                         local_from_world,
-                        world_normal_from_local: local_from_world.matrix3.transpose(),
+                        world_normal_from_local,
+                        flat_normals: FLAT_NORMALS.map(|n| (world_normal_from_local * n).normalize_or_zero()),
                         bounds: local.transformed(&world_from_local),
                         label,
                         pos: m.pos,
@@ -580,8 +605,13 @@ impl Solid {
                 nodes[i].bvh = Some(build_bvh(items, &mut bvh, &mut bvh_items));
             }
         }
+        let lone_convex = match nodes.first() {
+            Some(&Node { kind: Kind::Leaf(l), .. }) if leaves[l as usize].prim.is_convex() => Some(l),
+            _ => None,
+        };
         Self {
             root: root.map(|_| 0),
+            lone_convex,
             nodes,
             children,
             bvh,
@@ -655,7 +685,7 @@ impl Solid {
 
     /// [`Solid::spans`] with reusable buffers.
     pub fn spans_with(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> SpanList {
-        self.walk(ray, lo, hi, Want::All, scratch).0
+        self.walk(ray, lo, hi, None, Want::All, scratch).0
     }
 
     /// The first crossing of the solid's surface by `ray` after `lo`, and
@@ -665,23 +695,49 @@ impl Solid {
     /// and stop once their first end is settled; when a boolean above them
     /// removes that end, the walk goes on from where the answer was exact.
     pub fn first_crossing(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> Option<(Hit, bool)> {
+        let window = self.bounds().clip(ray, lo, hi)?;
+        self.first_crossing_clipped(ray, lo, hi, window, scratch)
+    }
+
+    /// [`Solid::first_crossing`] for a caller that has clipped the ray to
+    /// the solid's bounds already (to cull the solid): `window` is what
+    /// `self.bounds().clip(ray, lo, hi)` gave, and the walk starts from it
+    /// instead of clipping again.
+    #[inline]
+    pub fn first_crossing_clipped(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        window: (f64, f64),
+        scratch: &mut Scratch,
+    ) -> Option<(Hit, bool)> {
+        debug_assert_eq!(self.bounds().clip(ray, lo, hi), Some(window), "not the solid's clipped window");
         // A lone convex primitive: its one span, without a list.
-        if let Some(root) = self.root
-            && let Kind::Leaf(l) = self.nodes[root as usize].kind
-            && self.leaves[l as usize].prim.is_convex()
-        {
-            let (lo_box, hi_box) = self.nodes[root as usize].bounds.clip(ray, lo, hi)?;
+        if let Some(l) = self.lone_convex {
             let eps = self.tol.for_ray(ray.origin);
-            let s = self.leaves[l as usize].span(l, ray, lo_box, hi_box, eps)?;
+            let s = self.leaves[l as usize].span(l, ray, window.0, window.1, eps)?;
             return if s.enter.t > lo {
                 Some((s.enter, true))
             } else {
                 (s.exit.t > lo).then_some((s.exit, false))
             };
         }
-        let mut from = lo;
+        self.walk_first_crossing(ray, lo, hi, window, scratch)
+    }
+
+    /// [`Solid::first_crossing_clipped`] by walking the tree.
+    fn walk_first_crossing(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        window: (f64, f64),
+        scratch: &mut Scratch,
+    ) -> Option<(Hit, bool)> {
+        let (mut from, mut clipped) = (lo, Some(window));
         loop {
-            let (spans, reach) = self.walk(ray, from, hi, Want::First, scratch);
+            let (spans, reach) = self.walk(ray, from, hi, clipped.take(), Want::First, scratch);
             // Ends before `from` are not exact on a later pass; the first
             // pass found none in `[lo, from)`.
             let found = first_end_after(&spans, lo, from);
@@ -699,13 +755,24 @@ impl Solid {
 
     /// Classifies `ray` over `[lo, hi]`: its spans, and how far they are
     /// exact (`[lo, reach)`; infinite when they are exact on the window).
+    /// `clipped` is the window clipped to the solid's bounds, if the caller
+    /// has it.
     #[inline(always)]
-    fn walk(&self, ray: &Ray, lo: f64, hi: f64, want: Want, scratch: &mut Scratch) -> (SpanList, f64) {
+    fn walk(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        clipped: Option<(f64, f64)>,
+        want: Want,
+        scratch: &mut Scratch,
+    ) -> (SpanList, f64) {
         let Some(root) = self.root else { return (SpanList::new(), f64::INFINITY) };
         let eps = self.tol.for_ray(ray.origin);
+        let clip_root = || clipped.or_else(|| self.nodes[root as usize].bounds.clip(ray, lo, hi));
         // A lone primitive needs no frames.
         if let Kind::Leaf(l) = self.nodes[root as usize].kind {
-            let spans = match self.nodes[root as usize].bounds.clip(ray, lo, hi) {
+            let spans = match clip_root() {
                 Some((lo, hi)) => self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare),
                 None => SpanList::new(),
             };
@@ -715,20 +782,26 @@ impl Solid {
         scratch.cands.clear();
         scratch.bvh_work.clear();
         // `value` carries a finished node's spans, and how far they are
-        // exact, up to its parent frame.
-        let mut value = self.enter(root, ray, lo, hi, eps, want, scratch);
+        // exact, up to its parent frame; it stays in place, and lists are
+        // swapped in and out of it rather than moved through returns.
+        let mut value = SpanList::new();
+        // Whether the top frame is to descend into its next child (else
+        // `value` holds a finished node's spans).
+        let mut descend = match clip_root() {
+            Some(window) => self.enter_within(root, ray, window, eps, want, scratch, &mut value),
+            None => false,
+        };
         // How far `value` is exact: only a finished frame can stop short.
         let mut reach = f64::INFINITY;
         loop {
-            let Some(v) = value.take() else {
-                // A frame was pushed: descend into its next child.
-                let f = scratch.stack.last().expect("a frame was just pushed");
+            if descend {
+                let f = scratch.stack.last().expect("a frame is open");
                 let child = scratch.cands[f.next as usize];
                 let (lo, hi) = (f.lo, f.hi);
-                value = self.enter(child, ray, lo, hi, eps, want, scratch);
+                descend = self.enter(child, ray, lo, hi, eps, want, scratch, &mut value);
                 continue;
-            };
-            let Some(f) = scratch.stack.last_mut() else { return (v, reach) };
+            }
+            let Some(f) = scratch.stack.last_mut() else { return (value, reach) };
             let f: &mut Frame = f;
             let Kind::Bool(op) = self.nodes[f.node as usize].kind else {
                 unreachable!("only booleans push frames")
@@ -737,32 +810,25 @@ impl Solid {
             reach = f64::INFINITY;
             let first = f.next == f.start;
             let spare = &mut scratch.spare;
+            // What is left in `value` is spent: the next leaf's spans replace
+            // it, keeping its buffer for reuse.
             if first || (f.acc.is_empty() && op == BoolOp::Union) {
-                replace_spare(spare, &mut f.acc, v);
+                hand_over(&mut f.acc, &mut value);
             } else if op == BoolOp::Union && f.lazy.is_none() {
                 // Gathered unsorted and merged once when the union completes:
                 // folding pairwise would be quadratic in the children hit.
-                if !f.acc.spilled() && f.acc.len() + v.len() > INLINE_SPANS {
+                if !f.acc.spilled() && f.acc.len() + value.len() > INLINE_SPANS {
                     let mut room = take_spare(spare);
                     room.append_unsorted(&f.acc);
                     f.acc = room;
                 }
-                f.acc.append_unsorted(&v);
-                if v.spilled() {
-                    give_spare(spare, v);
-                }
-            } else {
-                if !v.is_empty() || op == BoolOp::Intersection {
-                    // A lazy union keeps its spans merged, to see when its
-                    // first end is settled (few children are visited
-                    // before it is).
-                    let mut out = take_spare(spare);
-                    f.acc.combine_into(&v, op, eps, &mut out);
-                    replace_spare(spare, &mut f.acc, out);
-                }
-                if v.spilled() {
-                    give_spare(spare, v);
-                }
+                f.acc.append_unsorted(&value);
+            } else if !value.is_empty() || op == BoolOp::Intersection {
+                // A lazy union keeps its spans merged, to see when its first
+                // end is settled (few children are visited before it is).
+                let mut out = take_spare(spare);
+                f.acc.combine_into(&value, op, eps, &mut out);
+                replace_spare(spare, &mut f.acc, out);
             }
             f.next += 1;
             let mut done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
@@ -770,17 +836,23 @@ impl Solid {
                 let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
                 done = !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands);
             }
+            descend = !done;
             if done {
-                let mut f = scratch.stack.pop().expect("frame exists");
-                scratch.cands.truncate(f.start as usize);
-                if let Some(base) = f.lazy {
+                hand_over(&mut value, &mut f.acc);
+                if f.acc.spilled() {
+                    give_spare(spare, std::mem::take(&mut f.acc));
+                }
+                let (start, lazy) = (f.start, f.lazy);
+                reach = f.reach;
+                // Dropped in place: its list is inline and empty now.
+                scratch.stack.truncate(scratch.stack.len() - 1);
+                scratch.cands.truncate(start as usize);
+                if let Some(base) = lazy {
                     scratch.bvh_work.truncate(base as usize);
                 }
                 if op == BoolOp::Union {
-                    f.acc.regularize(eps);
+                    value.regularize(eps);
                 }
-                reach = f.reach;
-                value = Some(f.acc);
             } else if op != BoolOp::Union {
                 // The result lies within the accumulated spans, and is exact
                 // only before `reach`: later operands need only be
@@ -793,10 +865,11 @@ impl Solid {
         }
     }
 
-    /// Starts evaluating `node` over `[lo, hi]`: returns its spans (exact on
-    /// the whole window) at once for a leaf, a bounding-box miss or a union
-    /// none of whose children the ray meets; otherwise pushes a frame and
-    /// returns None.
+    /// Starts evaluating `node` over `[lo, hi]`: puts its spans (exact on
+    /// the whole window) in `value` at once for a leaf, a bounding-box miss
+    /// or a union none of whose children the ray meets, and returns false;
+    /// otherwise pushes a frame and returns true. What `value` held is
+    /// spent (its buffer is kept for reuse).
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn enter(
@@ -808,13 +881,38 @@ impl Solid {
         eps: f64,
         want: Want,
         scratch: &mut Scratch,
-    ) -> Option<SpanList> {
+        value: &mut SpanList,
+    ) -> bool {
+        match self.nodes[id as usize].bounds.clip(ray, lo, hi) {
+            Some(window) => self.enter_within(id, ray, window, eps, want, scratch, value),
+            None => {
+                value.clear();
+                false
+            }
+        }
+    }
+
+    /// [`Solid::enter`] once the ray is clipped to the node's bounds: over
+    /// `(lo, hi)`, the part of the window inside them.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn enter_within(
+        &self,
+        id: u32,
+        ray: &Ray,
+        (lo, hi): (f64, f64),
+        eps: f64,
+        want: Want,
+        scratch: &mut Scratch,
+        value: &mut SpanList,
+    ) -> bool {
         let node = &self.nodes[id as usize];
-        let Some((lo, hi)) = node.bounds.clip(ray, lo, hi) else {
-            return Some(SpanList::new());
-        };
         match node.kind {
-            Kind::Leaf(l) => Some(self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare)),
+            Kind::Leaf(l) => {
+                let spans = self.leaves[l as usize].spans(l, ray, lo, hi, eps, &mut scratch.spare);
+                replace_spare(&mut scratch.spare, value, spans);
+                false
+            }
             Kind::Bool(_) => {
                 let start = scratch.cands.len() as u32;
                 let lazy = match node.bvh {
@@ -837,7 +935,8 @@ impl Solid {
                 };
                 let end = scratch.cands.len() as u32;
                 if lazy.is_none() && end == start {
-                    return Some(SpanList::new());
+                    value.clear();
+                    return false;
                 }
                 scratch.stack.push(Frame {
                     node: id,
@@ -856,10 +955,11 @@ impl Solid {
                     if !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands) {
                         scratch.stack.pop();
                         scratch.bvh_work.truncate(base as usize);
-                        return Some(SpanList::new());
+                        value.clear();
+                        return false;
                     }
                 }
-                None
+                true
             }
         }
     }
