@@ -8,48 +8,19 @@
 //! A located error must name the file and the line and column of the bad
 //! token, found here by searching the text written, and exit with 1.
 
-use std::path::{Path, PathBuf};
+#[path = "common/render.rs"]
+mod render_common;
+
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
 use raycsg::load::MAX_MODEL_BYTES;
 use raycsg::mesh::read::MAX_MESH_BYTES;
+use render_common::Dir;
 
-/// A fresh directory for one test, removed when the test ends.
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(test: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("raycsg-bad-{}-{test}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("create the test directory");
-        Self(dir)
-    }
-
-    /// Writes `name` in the directory; returns `name` (commands run there).
-    fn write(&self, name: &str, bytes: impl AsRef<[u8]>) -> String {
-        std::fs::write(self.0.join(name), bytes).expect("write a test file");
-        name.to_owned()
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-
-    /// The names in the directory, sorted.
-    fn entries(&self) -> Vec<String> {
-        let mut names: Vec<String> = std::fs::read_dir(&self.0)
-            .expect("list the test directory")
-            .map(|e| e.expect("an entry").file_name().to_string_lossy().into_owned())
-            .collect();
-        names.sort();
-        names
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+/// A fresh directory for one test of this file.
+fn dir(test: &str) -> Dir {
+    Dir::new("bad", test)
 }
 
 fn run(dir: &Path, args: &[&str]) -> Output {
@@ -180,7 +151,7 @@ const PREVIEW: &[&str] = &["preview", "-o", "out.png", "--width", "8", "--height
 
 #[test]
 fn openscad_syntax_errors_are_located_for_every_query() {
-    let dir = Dir::new("syntax");
+    let dir = dir("syntax");
     dir.write("p.txt", "0 0 0\n");
     let classify: &[&str] = &["classify", "--points", "p.txt"];
     let missing_semicolon = "union() {\n  sphere(1)\n  cube(2);\n}\n";
@@ -208,7 +179,7 @@ fn openscad_syntax_errors_are_located_for_every_query() {
 
 #[test]
 fn unknown_constructs_are_named_where_they_are() {
-    let dir = Dir::new("unknown");
+    let dir = dir("unknown");
     let module = "union() {\n  cube(1);\n  gear(teeth = 12);\n}\n";
     scad_fails_at(&dir, RENDER, "module.scad", module, "gear", &["`gear`", "user-defined module"]);
     let field = "Scene(\n  objects: [Sphere(r: 1)],\n  fog: 0.5,\n)\n";
@@ -227,7 +198,7 @@ fn unknown_constructs_are_named_where_they_are() {
 
 #[test]
 fn non_finite_numbers_in_every_format() {
-    let dir = Dir::new("non-finite");
+    let dir = dir("non-finite");
     let nan = "Union(children: [\n  Sphere(r: NaN),\n])\n";
     ron_fails_on(&dir, RAY, "nan.ron", nan, "NaN", &["finite", "NaN"]);
     let inf = "Box(\n  translate: (0, inf, 0),\n)\n";
@@ -252,7 +223,7 @@ fn non_finite_numbers_in_every_format() {
 
 #[test]
 fn degenerate_sizes_and_transforms_in_both_formats() {
-    let dir = Dir::new("degenerate");
+    let dir = dir("degenerate");
     let scad: &[(&str, &str, &[&str])] = &[
         ("sphere(r = 0);", "sphere", &["radius", "greater than 0", "found 0"]),
         ("cube(0);", "cube", &["box size along x", "found 0"]),
@@ -315,7 +286,7 @@ fn degenerate_sizes_and_transforms_in_both_formats() {
 
 #[test]
 fn a_model_beyond_the_coordinate_limit_names_its_farthest_leaf() {
-    let dir = Dir::new("far");
+    let dir = dir("far");
     let scad = "union() {\n  sphere(1e99);\n  translate([0, 0, 1e200]) cube(1);\n}\n";
     scad_fails_at(
         &dir,
@@ -353,7 +324,7 @@ fn at_end(stderr: &str, file: &str, text: &str, token: &str, nth: usize) {
 /// its ordinal in the file, also when an identical primitive comes first.
 #[test]
 fn errors_found_when_compiling_a_ron_model_are_placed_at_their_primitive() {
-    let dir = Dir::new("compiled");
+    let dir = dir("compiled");
     let thin = "Box(size: (1, 1, 1e-12))";
     let text = format!("Union(children: [\n  Sphere(r: 1),\n  {thin},\n])\n");
     dir.write("thin.ron", &text);
@@ -396,7 +367,7 @@ fn errors_found_when_compiling_a_ron_model_are_placed_at_their_primitive() {
 
 #[test]
 fn unsupported_openscad_features_are_named_at_their_keyword() {
-    let dir = Dir::new("unsupported");
+    let dir = dir("unsupported");
     let subset = "only the CSG subset";
     let cases: &[(&str, &str, &str)] = &[
         ("linear_extrude(height = 2) square(1);", "linear_extrude", subset),
@@ -443,7 +414,7 @@ type MeshCase<'a> = (&'a str, Option<(&'a str, &'a str)>, &'a [&'a str]);
 
 #[test]
 fn broken_meshes_from_either_format_name_both_files() {
-    let dir = Dir::new("meshes");
+    let dir = dir("meshes");
     let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
     dir.write("cut.stl", binary_stl(4, &[tri, tri]));
     let off = "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 7\n";
@@ -485,7 +456,7 @@ fn broken_meshes_from_either_format_name_both_files() {
 
 #[test]
 fn missing_files_for_every_command() {
-    let dir = Dir::new("missing");
+    let dir = dir("missing");
     for cmd in [
         RAY,
         VOLUME,
@@ -558,7 +529,7 @@ fn png_claiming(w: u32, h: u32) -> Vec<u8> {
 
 #[test]
 fn unreadable_images_are_named_at_their_file_name() {
-    let dir = Dir::new("images");
+    let dir = dir("images");
     std::fs::create_dir(dir.path("folder.png")).expect("make a folder");
     dir.write("vast.png", png_claiming(60_000, 60_000));
     dir.write("junk.png", b"GIF89a, not a PNG at all");
@@ -581,7 +552,7 @@ fn unreadable_images_are_named_at_their_file_name() {
 
 #[test]
 fn huge_images_are_refused_before_allocating() {
-    let dir = Dir::new("huge-image");
+    let dir = dir("huge-image");
     let wide = "Scene(\n  camera: Camera(width: 100000, height: 100),\n  objects: [Sphere(r: 1)],\n)\n";
     ron_fails_on(&dir, RENDER[..3].as_ref(), "wide.ron", wide, "100000", &["width", "16384", "found 100000"]);
     let many = "Scene(\n  camera: Camera(width: 16000, height: 16000),\n  objects: [Sphere(r: 1)],\n)\n";
@@ -604,7 +575,7 @@ fn huge_images_are_refused_before_allocating() {
 
 #[test]
 fn reflection_depth_is_capped_and_facing_mirrors_render() {
-    let dir = Dir::new("mirrors");
+    let dir = dir("mirrors");
     let mirrors = |depth: &str| {
         format!(
             "Scene(
@@ -636,7 +607,7 @@ fn reflection_depth_is_capped_and_facing_mirrors_render() {
 
 #[test]
 fn nesting_300000_deep_loads_answers_queries_or_names_the_limit() {
-    let dir = Dir::new("nesting");
+    let dir = dir("nesting");
     let n = 300_000;
     let scad = format!("{}sphere(1);\n{}", "union() {\n".repeat(n), "}\n".repeat(n));
     dir.write("deep.scad", &scad);
@@ -667,7 +638,7 @@ fn nesting_300000_deep_loads_answers_queries_or_names_the_limit() {
 
 #[test]
 fn files_over_the_size_limits_are_refused_before_reading() {
-    let dir = Dir::new("large");
+    let dir = dir("large");
     // Sparse files: their length is set, nothing is written.
     let model = std::fs::File::create(dir.path("vast.scad")).expect("create");
     model.set_len(MAX_MODEL_BYTES + 1).expect("set the length");
@@ -694,7 +665,7 @@ fn files_over_the_size_limits_are_refused_before_reading() {
 
 #[test]
 fn every_writer_leaves_a_good_file_in_place_when_it_fails() {
-    let dir = Dir::new("atomic");
+    let dir = dir("atomic");
     dir.write("good.scad", "sphere(1);\n");
     dir.write("bad.scad", "sphere(r = -1);\n");
     std::fs::create_dir(dir.path("sub")).expect("make a folder");

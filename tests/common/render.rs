@@ -1,5 +1,6 @@
 //! Helpers shared by the renderer's tests (`tests/render.rs` and
-//! `tests/render_cli.rs`): a temporary directory and PNG readers.
+//! `tests/render_cli.rs`) and the bad-input tests: a temporary directory
+//! and PNG readers.
 
 // Each test crate uses a different subset of these helpers.
 #![allow(dead_code)]
@@ -26,8 +27,8 @@ impl Dir {
     }
 
     /// Writes `name` in the directory; returns `name` (commands run there).
-    pub fn write(&self, name: &str, text: &str) -> String {
-        std::fs::write(self.path(name), text).expect("write a test file");
+    pub fn write(&self, name: &str, bytes: impl AsRef<[u8]>) -> String {
+        std::fs::write(self.path(name), bytes).expect("write a test file");
         name.to_owned()
     }
 
