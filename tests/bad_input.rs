@@ -11,60 +11,18 @@
 #[path = "common/render.rs"]
 mod render_common;
 
-use std::path::Path;
-use std::process::{Command, Output, Stdio};
-
 use raycsg::load::MAX_MODEL_BYTES;
 use raycsg::mesh::read::MAX_MESH_BYTES;
-use render_common::Dir;
+use render_common::{Dir, fails_with, ok, says};
 
 /// A fresh directory for one test of this file.
 fn dir(test: &str) -> Dir {
     Dir::new("bad", test)
 }
 
-fn run(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raycsg"))
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .output()
-        .expect("run raycsg")
-}
-
-/// Runs a command that must succeed; returns its standard output.
-#[track_caller]
-fn ok(dir: &Dir, args: &[&str]) -> String {
-    let out = run(&dir.0, args);
-    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "{args:?} failed: {stderr}");
-    stdout.into_owned()
-}
-
-/// Runs a command that must fail with exit code `code` and a one-line
-/// `error:` message, never a panic; returns the standard error.
-#[track_caller]
-fn fails_with(dir: &Dir, code: i32, args: &[&str]) -> String {
-    let out = run(&dir.0, args);
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert_eq!(out.status.code(), Some(code), "{args:?}: {stderr}");
-    assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
-    assert!(!stderr.contains("panicked") && !stderr.contains("stack overflow"), "{args:?}: {stderr}");
-    stderr
-}
-
 #[track_caller]
 fn fails(dir: &Dir, args: &[&str]) -> String {
     fails_with(dir, 1, args)
-}
-
-#[track_caller]
-fn says(stderr: &str, want: &[&str]) {
-    for w in want {
-        assert!(stderr.contains(w), "expected {w:?} in {stderr:?}");
-    }
 }
 
 /// The line of the only occurrence of `token` in `text`, and the column

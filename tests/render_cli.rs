@@ -10,14 +10,14 @@ mod render_common;
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime};
 
 use glam::DVec3;
 use serde_json::Value;
 
-use render_common::{Dir, read_rgb8};
+use render_common::{Dir, fails_with, ok, read_rgb8, says};
 
 // ---------------------------------------------------------------------------
 // Running the binary
@@ -25,53 +25,6 @@ use render_common::{Dir, read_rgb8};
 
 fn dir(test: &str) -> Dir {
     Dir::new("render-cli", test)
-}
-
-/// Runs the binary in `dir` with `args`.
-fn run(dir: &Dir, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_raycsg"))
-        .args(args)
-        .current_dir(&dir.0)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run raycsg")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8(bytes.to_vec()).expect("UTF-8 output")
-}
-
-/// Runs a command that must succeed; returns its standard output.
-#[track_caller]
-fn ok(dir: &Dir, args: &[&str]) -> String {
-    let out = run(dir, args);
-    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
-    assert!(out.status.success(), "raycsg {args:?} failed ({}):\n{stderr}", out.status);
-    assert!(!stderr.contains("panicked"), "raycsg {args:?} panicked:\n{stderr}");
-    stdout
-}
-
-/// Runs a command that must fail with exit code `code`, a message and no
-/// panic; returns its standard error.
-#[track_caller]
-fn fails_with(dir: &Dir, code: i32, args: &[&str]) -> String {
-    let out = run(dir, args);
-    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
-    assert_eq!(out.status.code(), Some(code), "raycsg {args:?}: stdout {stdout:?}, stderr {stderr:?}");
-    assert!(!stderr.contains("panicked"), "raycsg {args:?} panicked:\n{stderr}");
-    assert!(!stderr.trim().is_empty(), "raycsg {args:?} failed without a message");
-    if code == 1 {
-        assert_eq!(stdout, "", "raycsg {args:?} printed before failing");
-    }
-    stderr
-}
-
-/// Asserts that `stderr` holds every one of `want`.
-#[track_caller]
-fn says(stderr: &str, want: &[&str]) {
-    for w in want {
-        assert!(stderr.contains(w), "expected {w:?} in the message {stderr:?}");
-    }
 }
 
 /// The `LINE:COL` an error message gives after `error: FILE:`.

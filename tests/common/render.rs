@@ -1,11 +1,12 @@
 //! Helpers shared by the renderer's tests (`tests/render.rs` and
-//! `tests/render_cli.rs`) and the bad-input tests: a temporary directory
-//! and PNG readers.
+//! `tests/render_cli.rs`) and the bad-input tests: a temporary directory,
+//! running the `raycsg` command in it, and PNG readers.
 
 // Each test crate uses a different subset of these helpers.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
 
 /// A fresh directory for one test, removed when the test ends.
 pub struct Dir(pub PathBuf);
@@ -47,6 +48,58 @@ impl Dir {
 impl Drop for Dir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs the binary in `dir` with `args` and no standard input.
+pub fn run(dir: &Dir, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_raycsg"))
+        .args(args)
+        .current_dir(&dir.0)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run raycsg")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8(bytes.to_vec()).expect("UTF-8 output")
+}
+
+/// Runs a command that must succeed, without a panic; returns its standard
+/// output.
+#[track_caller]
+pub fn ok(dir: &Dir, args: &[&str]) -> String {
+    let out = run(dir, args);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert!(out.status.success(), "raycsg {args:?} failed ({}):\n{stderr}", out.status);
+    assert!(!stderr.contains("panicked"), "raycsg {args:?} panicked:\n{stderr}");
+    stdout
+}
+
+/// Runs a command that must fail with exit code `code` and an `error:`
+/// message, never a panic or a stack overflow, and (for bad input, code 1)
+/// print nothing first; returns its standard error.
+#[track_caller]
+pub fn fails_with(dir: &Dir, code: i32, args: &[&str]) -> String {
+    let out = run(dir, args);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(out.status.code(), Some(code), "raycsg {args:?}: stdout {stdout:?}, stderr {stderr:?}");
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("stack overflow"),
+        "raycsg {args:?} crashed:\n{stderr}"
+    );
+    assert!(stderr.starts_with("error: "), "raycsg {args:?} failed without an `error:` message: {stderr:?}");
+    if code == 1 {
+        assert_eq!(stdout, "", "raycsg {args:?} printed before failing");
+    }
+    stderr
+}
+
+/// Asserts that `stderr` holds every one of `want`.
+#[track_caller]
+pub fn says(stderr: &str, want: &[&str]) {
+    for w in want {
+        assert!(stderr.contains(w), "expected {w:?} in the message {stderr:?}");
     }
 }
 
