@@ -294,7 +294,7 @@ fn stats_scene(light: &str) -> String {
 #[test]
 fn stats_json_is_one_object_with_hand_counted_rays() {
     let dir = dir("stats");
-    dir.write("eye.ron", &stats_scene("(0, 0, 3)"));
+    dir.write("eye.ron", stats_scene("(0, 0, 3)"));
     let args = ["render", "eye.ron", "-o", "s.png", "--width", "8", "--height", "8", "--spp", "2"];
     let stdout = ok(&dir, &[&args[..], &["--stats", "--json"]].concat());
     assert_eq!(stdout.lines().count(), 1, "one line: {stdout:?}");
@@ -320,7 +320,7 @@ fn stats_json_is_one_object_with_hand_counted_rays() {
 
     // A light behind the sphere faces no visible point (they all have
     // z > 1/3, the light needs z < −1/10): no shadow rays, though shadows are on.
-    dir.write("behind.ron", &stats_scene("(0, 0, -10)"));
+    dir.write("behind.ron", stats_scene("(0, 0, -10)"));
     let stdout = ok(
         &dir,
         &[
@@ -506,7 +506,7 @@ fn a_camera_with_no_field_of_view_or_no_pixels_is_refused() {
     .enumerate()
     {
         let file = format!("camera{k}.ron");
-        dir.write(&file, &format!("Scene(\n    camera: {camera},\n    objects: [Sphere()],\n)\n"));
+        dir.write(&file, format!("Scene(\n    camera: {camera},\n    objects: [Sphere()],\n)\n"));
         let stderr = fails_with(&dir, 1, &["render", &file, "-o", "out.png"]);
         assert_eq!(reported(&stderr, &file).0, 2, "{stderr}");
         says(&stderr, &[message]);
