@@ -53,6 +53,10 @@ pub struct Leaf {
     center: DVec3,
     /// The diagonal of the local bounds.
     size: f64,
+    /// Whether `local_from_world` is a translation alone (its linear part
+    /// exactly the identity), so that [`Leaf::local_ray`] adds and does not
+    /// multiply.
+    moved_only: bool,
     /// The world normals of the flat parts (see [`Primitive::flat_part`]),
     /// mapped once as [`Leaf::normal`] maps any other: a hit on a face or a
     /// cap costs a lookup.
@@ -103,12 +107,20 @@ impl Leaf {
     #[inline]
     fn local_ray(&self, ray: &Ray) -> (DVec3, DVec3, f64, Precision) {
         let m = &self.local_from_world;
-        let o = m.transform_point3(ray.origin);
-        let d = m.transform_vector3(ray.dir);
-        // The local origin is a sum of terms this large: its rounding noise.
-        let mag = (m.matrix3.abs() * ray.origin.abs() + m.translation.abs()).max_element() + self.size;
-        let noise = TANGENT_ULPS * f64::EPSILON * mag;
-        let prec = Precision { noise, parallel: noise * d.length() / (o.length() + self.size) };
+        // The local origin is a sum of terms this large: `mag` bounds its
+        // rounding noise. A leaf that is only moved skips the products with
+        // the identity's ones and zeros; its sums are the same to the bit.
+        let (o, d, mag) = if self.moved_only {
+            (ray.origin + m.translation, ray.dir, (ray.origin.abs() + m.translation.abs()).max_element())
+        } else {
+            let mag = (m.matrix3.abs() * ray.origin.abs() + m.translation.abs()).max_element();
+            (m.transform_point3(ray.origin), m.transform_vector3(ray.dir), mag)
+        };
+        let noise = TANGENT_ULPS * f64::EPSILON * (mag + self.size);
+        // Only slabs and the cylinder's side read `parallel`; its two roots
+        // and a division are left out for the others.
+        let parallel = if self.prim.reads_parallel() { noise * d.length() / (o.length() + self.size) } else { 0.0 };
+        let prec = Precision { noise, parallel };
         let tc = (self.center - o).dot(d) / d.length_squared();
         (o + d * tc, d, tc, prec)
     }
@@ -438,6 +450,7 @@ impl Solid {
                         host_material: host,
                         center: local.center(),
                         size: local.diagonal(),
+                        moved_only: local_from_world.matrix3 == DMat3::IDENTITY,
                     });
                     pending.push(Pending {
                         kind: Kind::Leaf(id),

@@ -415,24 +415,25 @@ impl<'s> Tracer<'s> {
         counts: &mut RayCounts,
     ) -> f64 {
         counts.shadow += 1;
-        let ray = Ray::from_unit(p, dir);
+        // Seen from a point light, an object fills at most the cone around
+        // its bounding sphere: a dot product rules most out.
+        let mut blockers = (self.blockers[light].iter().enumerate())
+            .filter(|&(k, b)| leaving != Some(k) && !(-dir.dot(b.axis) < b.min_cos))
+            .peekable();
+        // Most shadow rays are done here, without the ray's three divisions.
+        if blockers.peek().is_none() {
+            return 1.0;
+        }
+        let ray = &Ray::from_unit(p, dir);
         let mut pass = 1.0;
-        for (k, b) in self.blockers[light].iter().enumerate() {
-            if leaving == Some(k) {
-                continue;
-            }
-            // Seen from a point light, an object fills at most the cone
-            // around its bounding sphere: a dot product rules most out.
-            if -dir.dot(b.axis) < b.min_cos {
-                continue;
-            }
-            let Some(window) = b.bounds.clip(&ray, 0.0, dist) else {
+        for (k, b) in blockers {
+            let Some(window) = b.bounds.clip(ray, 0.0, dist) else {
                 continue;
             };
             let o = &self.scene.objects[k];
             // The first crossing decides, unless it transmits: then every
             // span along the way passes its share.
-            match o.solid.first_crossing_clipped(&ray, 0.0, dist, window, scratch) {
+            match o.solid.first_crossing_clipped(ray, 0.0, dist, window, scratch) {
                 Some((hit, _)) if hit.t < dist => {
                     if self.scene.material(self.material_ref(k, &hit)).transmit <= 0.0 {
                         return 0.0;
@@ -440,7 +441,7 @@ impl<'s> Tracer<'s> {
                 }
                 _ => continue,
             }
-            let spans = o.solid.spans_with(&ray, 0.0, dist, scratch);
+            let spans = o.solid.spans_with(ray, 0.0, dist, scratch);
             for s in spans.as_slice() {
                 if s.exit.t <= 0.0 || s.enter.t >= dist {
                     continue;
@@ -762,6 +763,10 @@ impl Band<'_, '_> {
         let ny = spp.div_ceil(nx);
         let mut counts = RayCounts::default();
         let mut candidates: Vec<u32> = Vec::with_capacity(self.rects.len());
+        // A tile row's camera rays are made before any is traced: each is a
+        // chain of divisions and a root (about 140 cycles end to end), and
+        // made in one loop the chains overlap instead of stalling every pixel.
+        let mut rays: Vec<Ray> = Vec::with_capacity(TILE as usize * spp as usize);
         for x0 in (0..w).step_by(TILE as usize) {
             let x1 = (x0 + TILE).min(w);
             // One pixel of slack on every side covers rounding in the projection.
@@ -773,9 +778,8 @@ impl Band<'_, '_> {
                 Some([a, b, c, d]) => a <= fx1 && b >= fx0 && c <= fy1 && d >= fy0,
             }));
             for j in y0..y1 {
+                rays.clear();
                 for i in x0..x1 {
-                    let mut sum = DVec3::ZERO;
-                    let mut hit0 = None;
                     for k in 0..spp {
                         let (dx, dy) = if spp == 1 {
                             (0.5, 0.5)
@@ -784,9 +788,16 @@ impl Band<'_, '_> {
                             let (a, b) = jitter(i, j, k);
                             ((f64::from(sx) + a) / f64::from(nx), (f64::from(sy) + b) / f64::from(ny))
                         };
-                        let ray = self.camera.ray(f64::from(i) + dx, f64::from(j) + dy);
+                        rays.push(self.camera.ray(f64::from(i) + dx, f64::from(j) + dy));
+                    }
+                }
+                let mut row = rays.iter();
+                for i in x0..x1 {
+                    let mut sum = DVec3::ZERO;
+                    let mut hit0 = None;
+                    for (k, ray) in (0..spp).zip(row.by_ref()) {
                         let (c, hit) = self.tracer.camera_ray_among(
-                            &ray,
+                            ray,
                             candidates.iter().copied(),
                             scratch,
                             &mut counts,

@@ -120,6 +120,15 @@ impl Primitive {
         }
     }
 
+    /// Whether [`Primitive::local_span`] reads [`Precision::parallel`] (the
+    /// box's slabs and the cylinder's side do; the sphere and the cone
+    /// decide tangency from `noise` alone).
+    #[must_use]
+    #[inline]
+    pub fn reads_parallel(&self) -> bool {
+        matches!(self, Self::Cuboid { .. } | Self::Cylinder { .. })
+    }
+
     /// For a part whose [`Primitive::local_normal`] is the same at every
     /// point (a box face, a cap), its index in [`FLAT_NORMALS`], which holds
     /// that normal.
