@@ -104,7 +104,10 @@ impl Leaf {
     /// The local ray of `ray`, with its origin moved to the point nearest
     /// the primitive's centre (so the solvers see small numbers), the shift
     /// `tc` of `t` that move makes, and how precisely the ray is known.
-    #[inline]
+    // Always inlined: returned through memory, its tuple is stored in
+    // halves and read back whole, and the failed store forwarding stalled
+    // every solve.
+    #[inline(always)]
     fn local_ray(&self, ray: &Ray) -> (DVec3, DVec3, f64, Precision) {
         let m = &self.local_from_world;
         // The local origin is a sum of terms this large: `mag` bounds its
@@ -149,7 +152,8 @@ impl Leaf {
     }
 
     /// The world-space span of `ray` through this convex leaf, if any.
-    #[inline]
+    /// Always inlined, for the reason [`Leaf::local_ray`] is.
+    #[inline(always)]
     fn span(&self, id: u32, ray: &Ray, lo: f64, hi: f64, eps: f64) -> Option<Span> {
         let (o, d, tc, prec) = self.local_ray(ray);
         let s = self.prim.local_span(o, d, prec)?;
