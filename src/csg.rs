@@ -752,6 +752,12 @@ impl Solid {
         window: (f64, f64),
         scratch: &mut Scratch,
     ) -> Option<(Hit, bool)> {
+        if self.bvh.is_empty() {
+            let (spans, _) = self.walk(ray, lo, hi, Some(window), Want::All, scratch);
+            let found = first_end_after(&spans, lo, lo);
+            give_spare(&mut scratch.spare, spans);
+            return found;
+        }
         let (mut from, mut clipped) = (lo, Some(window));
         loop {
             let (spans, reach) = self.walk(ray, from, hi, clipped.take(), Want::First, scratch);

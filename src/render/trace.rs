@@ -424,7 +424,20 @@ impl<'s> Tracer<'s> {
         if blockers.peek().is_none() {
             return 1.0;
         }
-        let ray = &Ray::from_unit(p, dir);
+        self.shadow_through(&Ray::from_unit(p, dir), dist, blockers, scratch)
+    }
+
+    /// The rest of [`Tracer::shadow`], for the blockers its cones leave:
+    /// kept out of line, so that the shading around the common case (no
+    /// blocker left) compiles to fewer spills.
+    #[inline(never)]
+    fn shadow_through<'b>(
+        &self,
+        ray: &Ray,
+        dist: f64,
+        blockers: impl Iterator<Item = (usize, &'b Blocker)>,
+        scratch: &mut Scratch,
+    ) -> f64 {
         let mut pass = 1.0;
         for (k, b) in blockers {
             let Some(window) = b.bounds.clip(ray, 0.0, dist) else {
@@ -548,9 +561,36 @@ impl<'s> Tracer<'s> {
             }
             color += light.radiance * c * pass;
         }
-        if depth >= scene.max_depth {
+        if depth >= scene.max_depth
+            || !((self.effects.reflection && mat.reflect > 0.0)
+                || (self.effects.refraction && mat.transmit > 0.0))
+        {
             return color;
         }
+        self.secondary(color, ray, sh, nf, p, off, mirror, mat, depth, weight, scratch, counts)
+    }
+
+    /// `color` with the reflected and refracted light of [`Tracer::shade`]
+    /// added, for a material that reflects or transmits (out of line, as
+    /// [`Tracer::shadow_through`] is).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn secondary(
+        &self,
+        mut color: DVec3,
+        ray: &Ray,
+        sh: &SurfaceHit,
+        nf: DVec3,
+        p: DVec3,
+        off: f64,
+        mirror: DVec3,
+        mat: &Material,
+        depth: u32,
+        weight: f64,
+        scratch: &mut Scratch,
+        counts: &mut RayCounts,
+    ) -> DVec3 {
+        let outside = spawn(p, nf, off);
         let mut kr = if self.effects.reflection { mat.reflect } else { 0.0 };
         if self.effects.refraction && mat.transmit > 0.0 {
             let other = self.medium_outside(ray, sh.hit.t, sh.object, scratch);

@@ -108,7 +108,7 @@ impl Primitive {
     /// [`TriMesh::spans`](crate::mesh::trimesh::TriMesh::spans) or
     /// [`torus::spans`].
     #[must_use]
-    #[inline]
+    #[inline(always)]
     pub fn local_span(&self, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
         match *self {
             Self::Sphere { r } => sphere::span(r, o, d, prec),
