@@ -23,36 +23,21 @@ use crate::tol::{MAX_COORD, MAX_REL_MODEL, MIN_SIZE, REL_MODEL, TANGENT_ULPS, To
 use crate::transform::check_invertible;
 
 /// A primitive placed in the world.
+///
+/// Laid out in the order written, the fields a solve reads first: a ray's
+/// solve touches the first three cache lines and no more, which matters
+/// when there are too many leaves to stay in cache.
 #[derive(Clone, Debug)]
+#[repr(C)]
 pub struct Leaf {
-    /// The primitive in its local frame.
-    pub prim: Primitive,
-    /// Maps local points into the world.
-    pub world_from_local: DAffine3,
     /// Maps world points into the local frame.
     pub local_from_world: DAffine3,
-    /// Maps local normals to world normals: the inverse transpose of the
-    /// linear part of `world_from_local`.
-    pub world_normal_from_local: DMat3,
-    /// World bounds, grown by the model tolerance.
-    pub bounds: Aabb,
-    /// A label for reports: the leaf's name, or `kind#N` (N counts leaves
-    /// in file order from 1), prefixed with the nearest named ancestor.
-    pub label: String,
-    /// Where it was written.
-    pub pos: SourcePos,
-    /// Its own colour or the nearest ancestor's.
-    pub color: Option<Rgba>,
-    /// Its own material or the nearest ancestor's.
-    pub material: Option<MaterialRef>,
-    /// For a leaf inside a cutter of a difference: the material of the
-    /// innermost such difference's first operand (its own, or the one it
-    /// inherits), which cut faces may show instead of the cutter's.
-    pub host_material: Option<MaterialRef>,
     /// The centre of the local bounds: rays are moved near it before solving.
     center: DVec3,
     /// The diagonal of the local bounds.
     size: f64,
+    /// The primitive in its local frame.
+    pub prim: Primitive,
     /// Whether `local_from_world` is a translation alone (its linear part
     /// exactly the identity), so that [`Leaf::local_ray`] adds and does not
     /// multiply.
@@ -61,6 +46,26 @@ pub struct Leaf {
     /// mapped once as [`Leaf::normal`] maps any other: a hit on a face or a
     /// cap costs a lookup.
     flat_normals: [DVec3; 6],
+    /// Maps local normals to world normals: the inverse transpose of the
+    /// linear part of `world_from_local`.
+    pub world_normal_from_local: DMat3,
+    /// Maps local points into the world.
+    pub world_from_local: DAffine3,
+    /// World bounds, grown by the model tolerance.
+    pub bounds: Aabb,
+    /// Its own material or the nearest ancestor's.
+    pub material: Option<MaterialRef>,
+    /// For a leaf inside a cutter of a difference: the material of the
+    /// innermost such difference's first operand (its own, or the one it
+    /// inherits), which cut faces may show instead of the cutter's.
+    pub host_material: Option<MaterialRef>,
+    /// Its own colour or the nearest ancestor's.
+    pub color: Option<Rgba>,
+    /// A label for reports: the leaf's name, or `kind#N` (N counts leaves
+    /// in file order from 1), prefixed with the nearest named ancestor.
+    pub label: String,
+    /// Where it was written.
+    pub pos: SourcePos,
 }
 
 impl Leaf {
