@@ -120,13 +120,13 @@ impl Primitive {
         }
     }
 
-    /// Whether [`Primitive::local_span`] reads [`Precision::parallel`] (the
-    /// box's slabs and the cylinder's side do; the sphere and the cone
-    /// decide tangency from `noise` alone).
+    /// Whether [`Primitive::local_span`] reads [`Precision::parallel`]: the
+    /// box's slabs, the caps of the cylinder and the cone, and the
+    /// cylinder's side do; the sphere decides tangency from `noise` alone.
     #[must_use]
     #[inline]
     pub fn reads_parallel(&self) -> bool {
-        matches!(self, Self::Cuboid { .. } | Self::Cylinder { .. })
+        !matches!(self, Self::Sphere { .. })
     }
 
     /// For a part whose [`Primitive::local_normal`] is the same at every
