@@ -24,11 +24,12 @@ use crate::transform::check_invertible;
 
 /// A primitive placed in the world.
 ///
-/// Laid out in the order written, the fields a solve reads first: a ray's
-/// solve touches the first three cache lines and no more, which matters
-/// when there are too many leaves to stay in cache.
+/// Laid out in the order written, the fields a solve reads first, and
+/// aligned to cache lines: a solve touches the first three lines and no
+/// more, and a leaf that is only moved (no `matrix3` read) the second and
+/// third. That matters when there are too many leaves to stay in cache.
 #[derive(Clone, Debug)]
-#[repr(C)]
+#[repr(C, align(64))]
 pub struct Leaf {
     /// Maps world points into the local frame.
     pub local_from_world: DAffine3,
