@@ -10,7 +10,7 @@
 //! [`Solid::spans`] walks the tree with an explicit stack, so neither
 //! building nor evaluating recurses, whatever the depth.
 
-use glam::{DAffine3, DMat3, DVec3};
+use glam::{DAffine3, DMat3, DVec2, DVec3};
 
 use crate::aabb::Aabb;
 use crate::error::{Error, SourcePos};
@@ -221,19 +221,53 @@ struct Node {
     first: u32,
     count: u32,
     bounds: Aabb,
-    /// For unions with many children: the root of a BVH over them.
-    bvh: Option<u32>,
+    /// For unions with many children: the root of a BVH over them (its
+    /// box is the node's `bounds`).
+    bvh: Option<BvhRef>,
 }
 
-/// A node of a bounding-volume hierarchy over a union's children.
-#[derive(Clone, Copy, Debug)]
-struct BvhNode {
-    bounds: Aabb,
-    /// Inner node: the left child's index (the right one is `left + 1`).
-    /// Leaf: the first item in `Solid::bvh_items`.
+/// A node of a bounding-volume hierarchy over a union's children, as its
+/// parent refers to it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct BvhRef {
+    /// Inner node: the index of its children's [`BvhPair`] in
+    /// `Solid::bvh`. Leaf: the first item in `Solid::bvh_items`.
     first: u32,
     /// 0 for an inner node; otherwise the number of items.
     count: u32,
+}
+
+/// The two children of an inner BVH node, their boxes side by side (lane 0
+/// and lane 1 of each `DVec2`), so that one pass of two-lane arithmetic
+/// clips the ray to both, and one cache-line pair holds them.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct BvhPair {
+    /// The boxes' low corners, per axis.
+    min: [DVec2; 3],
+    /// The boxes' high corners, per axis.
+    max: [DVec2; 3],
+    kids: [BvhRef; 2],
+}
+
+impl BvhPair {
+    /// Where `ray` enters each box within `[lo, hi]`, if it meets it: the
+    /// two [`Aabb::clip`]s, lane by lane, to the bit.
+    #[inline]
+    fn clip(&self, ray: &Ray, lo: f64, hi: f64) -> [Option<f64>; 2] {
+        let (mut t0, mut t1) = (DVec2::splat(lo), DVec2::splat(hi));
+        let (mut near, mut far) = (DVec2::splat(f64::NEG_INFINITY), DVec2::splat(f64::INFINITY));
+        for k in 0..3 {
+            let (o, inv) = (DVec2::splat(ray.origin[k]), DVec2::splat(ray.inv_dir[k]));
+            let a = (self.min[k] - o) * inv;
+            let b = (self.max[k] - o) * inv;
+            near = near.max(a.min(b));
+            far = far.min(a.max(b));
+        }
+        t0 = t0.max(near);
+        t1 = t1.min(far);
+        [(t0.x <= t1.x).then_some(t0.x), (t0.y <= t1.y).then_some(t0.y)]
+    }
 }
 
 /// Unions with at least this many children get a BVH; below it, testing
@@ -247,7 +281,7 @@ const BVH_LEAF_SIZE: usize = 2;
 pub struct Solid {
     nodes: Vec<Node>,
     children: Vec<u32>,
-    bvh: Vec<BvhNode>,
+    bvh: Vec<BvhPair>,
     bvh_items: Vec<u32>,
     leaves: Vec<Leaf>,
     /// `None` for the empty solid.
@@ -267,11 +301,11 @@ pub struct Scratch {
     stack: Vec<Frame>,
     /// The children each open frame will visit, as a stack of ranges.
     cands: Vec<u32>,
-    bvh_stack: Vec<u32>,
+    bvh_stack: Vec<BvhRef>,
     /// The BVH nodes that unions walking their BVH near to far have still
     /// to open, each with where the ray enters its box; a stack of ranges,
     /// one per such open frame.
-    bvh_work: Vec<(u32, f64)>,
+    bvh_work: Vec<(BvhRef, f64)>,
     /// Span lists that outgrew their inline room, emptied for reuse: after
     /// the first rays, classification allocates nothing.
     spare: Vec<SpanList>,
@@ -995,18 +1029,18 @@ impl Solid {
 
     /// Appends to `scratch.cands` the union children whose BVH leaves the
     /// ray meets within `[lo, hi]`.
-    fn bvh_candidates(&self, root: u32, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) {
+    fn bvh_candidates(&self, root: BvhRef, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) {
         let stack = &mut scratch.bvh_stack;
         stack.clear();
         stack.push(root);
-        while let Some(i) = stack.pop() {
-            let n = &self.bvh[i as usize];
-            if n.bounds.clip(ray, lo, hi).is_none() {
-                continue;
-            }
+        while let Some(n) = stack.pop() {
             if n.count == 0 {
-                stack.push(n.first);
-                stack.push(n.first + 1);
+                let pair = &self.bvh[n.first as usize];
+                for (kid, t) in pair.kids.iter().zip(pair.clip(ray, lo, hi)) {
+                    if t.is_some() {
+                        stack.push(*kid);
+                    }
+                }
             } else {
                 scratch
                     .cands
@@ -1058,13 +1092,13 @@ fn first_end_after(spans: &SpanList, lo: f64, from: f64) -> Option<(Hit, bool)> 
 /// pushed last, so they are opened first.
 #[allow(clippy::too_many_arguments)]
 fn pull(
-    bvh: &[BvhNode],
+    bvh: &[BvhPair],
     items: &[u32],
     f: &mut Frame,
     base: u32,
     ray: &Ray,
     eps: f64,
-    work: &mut Vec<(u32, f64)>,
+    work: &mut Vec<(BvhRef, f64)>,
     cands: &mut Vec<u32>,
 ) -> bool {
     let base = base as usize;
@@ -1075,14 +1109,14 @@ fn pull(
             f.reach = f.reach.min(t - 2.0 * eps);
             continue;
         }
-        let n = &bvh[node as usize];
-        if n.count > 0 {
-            cands.extend_from_slice(&items[n.first as usize..(n.first + n.count) as usize]);
+        if node.count > 0 {
+            cands.extend_from_slice(&items[node.first as usize..(node.first + node.count) as usize]);
             f.end = cands.len() as u32;
             return true;
         }
-        let a = bvh[n.first as usize].bounds.clip(ray, f.lo, f.hi).map(|(t, _)| (n.first, t));
-        let b = bvh[n.first as usize + 1].bounds.clip(ray, f.lo, f.hi).map(|(t, _)| (n.first + 1, t));
+        let pair = &bvh[node.first as usize];
+        let [a, b] = pair.clip(ray, f.lo, f.hi);
+        let (a, b) = (a.map(|t| (pair.kids[0], t)), b.map(|t| (pair.kids[1], t)));
         match (a, b) {
             (Some(a), Some(b)) => {
                 let (near, far) = if a.1 <= b.1 { (a, b) } else { (b, a) };
@@ -1180,39 +1214,50 @@ fn combine_pending(pending: &mut Vec<Pending>, op: BoolOp, kids: &[Option<u32>])
 }
 
 /// Builds a BVH over `items` (node id, bounds) by median splits on the
-/// longest axis of the centroids, without recursion. Returns the root.
-fn build_bvh(items: Vec<(u32, Aabb)>, nodes: &mut Vec<BvhNode>, out: &mut Vec<u32>) -> u32 {
-    let root = nodes.len() as u32;
-    nodes.push(BvhNode { bounds: Aabb::EMPTY, first: 0, count: 0 });
-    let mut work = vec![(root, items)];
+/// longest axis of the centroids, without recursion, appending its inner
+/// nodes' child pairs to `pairs` and its leaves' items to `out`. Returns
+/// the root.
+fn build_bvh(items: Vec<(u32, Aabb)>, pairs: &mut Vec<BvhPair>, out: &mut Vec<u32>) -> BvhRef {
+    let mut root = BvhRef { first: 0, count: 0 };
+    // Each entry: the items of a node, and where its reference goes (the
+    // lane of a pair, or the root).
+    let mut work: Vec<(Option<(u32, usize)>, Vec<(u32, Aabb)>)> = vec![(None, items)];
     while let Some((at, mut items)) = work.pop() {
-        let bounds = items.iter().fold(Aabb::EMPTY, |b, (_, x)| b.union(x));
-        if items.len() <= BVH_LEAF_SIZE {
-            nodes[at as usize] = BvhNode { bounds, first: out.len() as u32, count: items.len() as u32 };
+        let node = if items.len() <= BVH_LEAF_SIZE {
+            let node = BvhRef { first: out.len() as u32, count: items.len() as u32 };
             out.extend(items.iter().map(|(c, _)| *c));
-            continue;
-        }
-        let cb = items.iter().fold(Aabb::EMPTY, |b, (_, x)| {
-            let c = x.center();
-            b.union(&Aabb::new(c, c))
-        });
-        let ext = cb.max - cb.min;
-        let axis = if ext.x >= ext.y && ext.x >= ext.z {
-            0
-        } else if ext.y >= ext.z {
-            1
+            node
         } else {
-            2
+            let cb = items.iter().fold(Aabb::EMPTY, |b, (_, x)| {
+                let c = x.center();
+                b.union(&Aabb::new(c, c))
+            });
+            let ext = cb.max - cb.min;
+            let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                0
+            } else if ext.y >= ext.z {
+                1
+            } else {
+                2
+            };
+            let mid = items.len() / 2;
+            items.select_nth_unstable_by(mid, |a, b| a.1.center()[axis].total_cmp(&b.1.center()[axis]));
+            let right = items.split_off(mid);
+            let [l, r] = [&items, &right].map(|part| part.iter().fold(Aabb::EMPTY, |b, (_, x)| b.union(x)));
+            let pair = pairs.len() as u32;
+            pairs.push(BvhPair {
+                min: [0, 1, 2].map(|k| DVec2::new(l.min[k], r.min[k])),
+                max: [0, 1, 2].map(|k| DVec2::new(l.max[k], r.max[k])),
+                kids: [BvhRef { first: 0, count: 0 }; 2],
+            });
+            work.push((Some((pair, 0)), items));
+            work.push((Some((pair, 1)), right));
+            BvhRef { first: pair, count: 0 }
         };
-        let mid = items.len() / 2;
-        items.select_nth_unstable_by(mid, |a, b| a.1.center()[axis].total_cmp(&b.1.center()[axis]));
-        let right = items.split_off(mid);
-        let left = nodes.len() as u32;
-        nodes.push(BvhNode { bounds: Aabb::EMPTY, first: 0, count: 0 });
-        nodes.push(BvhNode { bounds: Aabb::EMPTY, first: 0, count: 0 });
-        nodes[at as usize] = BvhNode { bounds, first: left, count: 0 };
-        work.push((left, items));
-        work.push((left + 1, right));
+        match at {
+            None => root = node,
+            Some((pair, lane)) => pairs[pair as usize].kids[lane] = node,
+        }
     }
     root
 }
