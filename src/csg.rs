@@ -214,16 +214,16 @@ enum Kind {
     Bool(BoolOp),
 }
 
+/// A node of the compiled tree: one cache line (what a walk reads of a
+/// union's child before deciding whether to open it).
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 struct Node {
     kind: Kind,
     /// Children are `children[first .. first + count]`.
     first: u32,
     count: u32,
     bounds: Aabb,
-    /// For unions with many children: the root of a BVH over them (its
-    /// box is the node's `bounds`).
-    bvh: Option<BvhRef>,
 }
 
 /// A node of a bounding-volume hierarchy over a union's children, as its
@@ -282,6 +282,9 @@ pub struct Solid {
     nodes: Vec<Node>,
     children: Vec<u32>,
     bvh: Vec<BvhPair>,
+    /// Per node: for a union with many children, the root of a BVH over
+    /// them (its box is the node's `bounds`).
+    bvh_roots: Vec<Option<BvhRef>>,
     bvh_items: Vec<u32>,
     leaves: Vec<Leaf>,
     /// `None` for the empty solid.
@@ -631,7 +634,6 @@ impl Solid {
                 first: 0,
                 count: 0,
                 bounds: bounds.inflate(tol.linear),
-                bvh: None,
             });
             queue.push_back((r, 0usize, 1usize));
             while let Some((p, at, depth)) = queue.pop_front() {
@@ -648,18 +650,17 @@ impl Solid {
                         first: 0,
                         count: 0,
                         bounds: pc.bounds.inflate(tol.linear),
-                        bvh: None,
                     });
                 }
             }
         }
-        let (mut bvh, mut bvh_items) = (Vec::new(), Vec::new());
+        let (mut bvh, mut bvh_items, mut bvh_roots) = (Vec::new(), Vec::new(), vec![None; nodes.len()]);
         for i in 0..nodes.len() {
             let n = nodes[i];
             if n.kind == Kind::Bool(BoolOp::Union) && n.count as usize >= BVH_MIN_CHILDREN {
                 let kids = &children[n.first as usize..(n.first + n.count) as usize];
                 let items: Vec<(u32, Aabb)> = kids.iter().map(|&c| (c, nodes[c as usize].bounds)).collect();
-                nodes[i].bvh = Some(build_bvh(items, &mut bvh, &mut bvh_items));
+                bvh_roots[i] = Some(build_bvh(items, &mut bvh, &mut bvh_items));
             }
         }
         let lone_convex = match nodes.first() {
@@ -672,6 +673,7 @@ impl Solid {
             nodes,
             children,
             bvh,
+            bvh_roots,
             bvh_items,
             leaves,
             tol,
@@ -978,7 +980,7 @@ impl Solid {
             }
             Kind::Bool(_) => {
                 let start = scratch.cands.len() as u32;
-                let lazy = match node.bvh {
+                let lazy = match self.bvh_roots[id as usize] {
                     Some(root) if want == Want::First => {
                         // Near to far: the root's box was clipped above.
                         let base = scratch.bvh_work.len() as u32;
