@@ -128,7 +128,8 @@ impl Leaf {
         let noise = TANGENT_ULPS * f64::EPSILON * (mag + self.size);
         // Only slabs and the cylinder's side read `parallel`; the sphere
         // is spared its two roots and a division.
-        let parallel = if self.prim.reads_parallel() { noise * d.length() / (o.length() + self.size) } else { 0.0 };
+        let parallel =
+            if self.prim.reads_parallel() { noise * d.length() / (o.length() + self.size) } else { 0.0 };
         let prec = Precision { noise, parallel };
         let tc = (self.center - o).dot(d) / d.length_squared();
         (o + d * tc, d, tc, prec)
@@ -238,36 +239,62 @@ struct BvhRef {
 }
 
 /// The two children of an inner BVH node, their boxes side by side (lane 0
-/// and lane 1 of each `DVec2`), so that one pass of two-lane arithmetic
-/// clips the ray to both, and one cache-line pair holds them.
+/// and lane 1), so that one pass of two-lane arithmetic clips the ray to
+/// both and one cache line holds them. The corners are `f32` offsets from
+/// the BVH's origin (the centre of its union's box), rounded outward: a
+/// stored box always holds the exact one, and is larger by a few `f32` ulps
+/// of the offset (about 10⁻⁷ of the union's size), which only lets a ray
+/// test a child it misses.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 struct BvhPair {
-    /// The boxes' low corners, per axis.
-    min: [DVec2; 3],
-    /// The boxes' high corners, per axis.
-    max: [DVec2; 3],
+    /// The boxes' low corners, per axis: `[x, y, z][box]`.
+    min: [[f32; 2]; 3],
+    /// The boxes' high corners.
+    max: [[f32; 2]; 3],
     kids: [BvhRef; 2],
 }
 
 impl BvhPair {
-    /// Where `ray` enters each box within `[lo, hi]`, if it meets it: the
-    /// two [`Aabb::clip`]s, lane by lane, to the bit.
+    /// The pair of boxes `l` and `r`, relative to `origin`.
+    fn new(l: &Aabb, r: &Aabb, origin: DVec3, kids: [BvhRef; 2]) -> Self {
+        let min = [0, 1, 2].map(|k| [l, r].map(|b| offset_below(b.min[k] - origin[k])));
+        let max = [0, 1, 2].map(|k| [l, r].map(|b| offset_above(b.max[k] - origin[k])));
+        Self { min, max, kids }
+    }
+
+    /// Where the ray from `from` (relative to the BVH's origin) with
+    /// reciprocal direction `inv` enters each box within `[lo, hi]`, if it
+    /// meets it: [`Aabb::clip`] lane by lane.
     #[inline]
-    fn clip(&self, ray: &Ray, lo: f64, hi: f64) -> [Option<f64>; 2] {
-        let (mut t0, mut t1) = (DVec2::splat(lo), DVec2::splat(hi));
-        let (mut near, mut far) = (DVec2::splat(f64::NEG_INFINITY), DVec2::splat(f64::INFINITY));
+    fn clip(&self, from: DVec3, inv: DVec3, lo: f64, hi: f64) -> [Option<f64>; 2] {
+        let (mut near, mut far) = (DVec2::splat(lo), DVec2::splat(hi));
         for k in 0..3 {
-            let (o, inv) = (DVec2::splat(ray.origin[k]), DVec2::splat(ray.inv_dir[k]));
-            let a = (self.min[k] - o) * inv;
-            let b = (self.max[k] - o) * inv;
+            let (o, inv) = (DVec2::splat(from[k]), DVec2::splat(inv[k]));
+            let lane = |v: [f32; 2]| DVec2::new(f64::from(v[0]), f64::from(v[1]));
+            let a = (lane(self.min[k]) - o) * inv;
+            let b = (lane(self.max[k]) - o) * inv;
             near = near.max(a.min(b));
             far = far.min(a.max(b));
         }
-        t0 = t0.max(near);
-        t1 = t1.min(far);
-        [(t0.x <= t1.x).then_some(t0.x), (t0.y <= t1.y).then_some(t0.y)]
+        [(near.x <= far.x).then_some(near.x), (near.y <= far.y).then_some(near.y)]
     }
+}
+
+/// An `f32` at most `x`, below it by at least one `f32` ulp: that ulp covers
+/// the rounding of the `f64` subtraction that gave `x` (an `f32` ulp is
+/// 2²⁹ `f64` ulps), and beyond the `f32` range it is −∞.
+fn offset_below(x: f64) -> f32 {
+    let v = x as f32;
+    let v = if f64::from(v) > x { v.next_down() } else { v };
+    v.next_down()
+}
+
+/// An `f32` at least `x`, as [`offset_below`] from above.
+fn offset_above(x: f64) -> f32 {
+    let v = x as f32;
+    let v = if f64::from(v) < x { v.next_up() } else { v };
+    v.next_up()
 }
 
 /// Unions with at least this many children get a BVH; below it, testing
@@ -660,7 +687,7 @@ impl Solid {
             if n.kind == Kind::Bool(BoolOp::Union) && n.count as usize >= BVH_MIN_CHILDREN {
                 let kids = &children[n.first as usize..(n.first + n.count) as usize];
                 let items: Vec<(u32, Aabb)> = kids.iter().map(|&c| (c, nodes[c as usize].bounds)).collect();
-                bvh_roots[i] = Some(build_bvh(items, &mut bvh, &mut bvh_items));
+                bvh_roots[i] = Some(build_bvh(items, n.bounds.center(), &mut bvh, &mut bvh_items));
             }
         }
         let lone_convex = match nodes.first() {
@@ -899,7 +926,8 @@ impl Solid {
             let mut done = f.next == f.end || (op != BoolOp::Union && f.acc.is_empty());
             if done && let Some(base) = f.lazy {
                 let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
-                done = !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands);
+                let origin = self.nodes[f.node as usize].bounds.center();
+                done = !pull((&self.bvh, &self.bvh_items, origin), f, base, ray, eps, work, cands);
             }
             descend = !done;
             if done {
@@ -988,7 +1016,7 @@ impl Solid {
                         Some(base)
                     }
                     Some(root) => {
-                        self.bvh_candidates(root, ray, lo, hi, scratch);
+                        self.bvh_candidates(id, root, ray, lo, hi, scratch);
                         None
                     }
                     None => {
@@ -1017,7 +1045,8 @@ impl Solid {
                 if let Some(base) = lazy {
                     let f = scratch.stack.last_mut().expect("just pushed");
                     let (work, cands) = (&mut scratch.bvh_work, &mut scratch.cands);
-                    if !pull(&self.bvh, &self.bvh_items, f, base, ray, eps, work, cands) {
+                    let origin = node.bounds.center();
+                    if !pull((&self.bvh, &self.bvh_items, origin), f, base, ray, eps, work, cands) {
                         scratch.stack.pop();
                         scratch.bvh_work.truncate(base as usize);
                         value.clear();
@@ -1031,14 +1060,16 @@ impl Solid {
 
     /// Appends to `scratch.cands` the union children whose BVH leaves the
     /// ray meets within `[lo, hi]`.
-    fn bvh_candidates(&self, root: BvhRef, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) {
+    #[allow(clippy::too_many_arguments)]
+    fn bvh_candidates(&self, node: u32, root: BvhRef, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) {
+        let from = ray.origin - self.nodes[node as usize].bounds.center();
         let stack = &mut scratch.bvh_stack;
         stack.clear();
         stack.push(root);
         while let Some(n) = stack.pop() {
             if n.count == 0 {
                 let pair = &self.bvh[n.first as usize];
-                for (kid, t) in pair.kids.iter().zip(pair.clip(ray, lo, hi)) {
+                for (kid, t) in pair.kids.iter().zip(pair.clip(from, ray.inv_dir, lo, hi)) {
                     if t.is_some() {
                         stack.push(*kid);
                     }
@@ -1094,8 +1125,7 @@ fn first_end_after(spans: &SpanList, lo: f64, from: f64) -> Option<(Hit, bool)> 
 /// pushed last, so they are opened first.
 #[allow(clippy::too_many_arguments)]
 fn pull(
-    bvh: &[BvhPair],
-    items: &[u32],
+    (bvh, items, origin): (&[BvhPair], &[u32], DVec3),
     f: &mut Frame,
     base: u32,
     ray: &Ray,
@@ -1104,6 +1134,7 @@ fn pull(
     cands: &mut Vec<u32>,
 ) -> bool {
     let base = base as usize;
+    let from = ray.origin - origin;
     let settled = f.acc.first_end_from(f.lo).map_or(f64::INFINITY, |e| e + 2.0 * eps);
     while work.len() > base {
         let (node, t) = work.pop().expect("the range is not empty");
@@ -1117,7 +1148,7 @@ fn pull(
             return true;
         }
         let pair = &bvh[node.first as usize];
-        let [a, b] = pair.clip(ray, f.lo, f.hi);
+        let [a, b] = pair.clip(from, ray.inv_dir, f.lo, f.hi);
         let (a, b) = (a.map(|t| (pair.kids[0], t)), b.map(|t| (pair.kids[1], t)));
         match (a, b) {
             (Some(a), Some(b)) => {
@@ -1217,9 +1248,9 @@ fn combine_pending(pending: &mut Vec<Pending>, op: BoolOp, kids: &[Option<u32>])
 
 /// Builds a BVH over `items` (node id, bounds) by median splits on the
 /// longest axis of the centroids, without recursion, appending its inner
-/// nodes' child pairs to `pairs` and its leaves' items to `out`. Returns
-/// the root.
-fn build_bvh(items: Vec<(u32, Aabb)>, pairs: &mut Vec<BvhPair>, out: &mut Vec<u32>) -> BvhRef {
+/// nodes' child pairs (relative to `origin`, see [`BvhPair`]) to `pairs`
+/// and its leaves' items to `out`. Returns the root.
+fn build_bvh(items: Vec<(u32, Aabb)>, origin: DVec3, pairs: &mut Vec<BvhPair>, out: &mut Vec<u32>) -> BvhRef {
     let mut root = BvhRef { first: 0, count: 0 };
     // Each entry: the items of a node, and where its reference goes (the
     // lane of a pair, or the root).
@@ -1247,11 +1278,7 @@ fn build_bvh(items: Vec<(u32, Aabb)>, pairs: &mut Vec<BvhPair>, out: &mut Vec<u3
             let right = items.split_off(mid);
             let [l, r] = [&items, &right].map(|part| part.iter().fold(Aabb::EMPTY, |b, (_, x)| b.union(x)));
             let pair = pairs.len() as u32;
-            pairs.push(BvhPair {
-                min: [0, 1, 2].map(|k| DVec2::new(l.min[k], r.min[k])),
-                max: [0, 1, 2].map(|k| DVec2::new(l.max[k], r.max[k])),
-                kids: [BvhRef { first: 0, count: 0 }; 2],
-            });
+            pairs.push(BvhPair::new(&l, &r, origin, [BvhRef { first: 0, count: 0 }; 2]));
             work.push((Some((pair, 0)), items));
             work.push((Some((pair, 1)), right));
             BvhRef { first: pair, count: 0 }
@@ -1262,4 +1289,63 @@ fn build_bvh(items: Vec<(u32, Aabb)>, pairs: &mut Vec<BvhPair>, out: &mut Vec<u3
         }
     }
     root
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bvh_offsets_round_outward_by_at_least_one_ulp() {
+        let mut rng = crate::rng::Rng(0x9E37_79B9_7F4A_7C15);
+        for k in 0..100_000 {
+            // Magnitudes from 1e-300 to 1e300, both signs, and exact f32s.
+            let e = (rng.unit() * 600.0 - 300.0).round() as i32;
+            let x = (rng.unit() * 2.0 - 1.0) * 10f64.powi(e);
+            let x = if k % 7 == 0 && x.abs() <= f64::from(f32::MAX) { f64::from(x as f32) } else { x };
+            let (lo, hi) = (offset_below(x), offset_above(x));
+            // Below by one or two steps of the f32 grid, except past its end.
+            assert!(f64::from(lo) < x, "{x:e}: below {lo:e}");
+            assert!(f64::from(hi) > x, "{x:e}: above {hi:e}");
+            if x.abs() <= f64::from(f32::MAX) {
+                assert!(
+                    f64::from(lo.next_up()) <= x && f64::from(lo.next_up().next_up()) > x,
+                    "{x:e}: {lo:e}"
+                );
+                assert!(
+                    f64::from(hi.next_down()) >= x && f64::from(hi.next_down().next_down()) < x,
+                    "{x:e}: {hi:e}"
+                );
+            }
+        }
+        assert_eq!(offset_below(1e300), f32::MAX.next_down());
+        assert_eq!(offset_below(-1e300), f32::NEG_INFINITY);
+        assert_eq!(offset_above(1e300), f32::INFINITY);
+        assert_eq!(offset_above(0.0), f32::from_bits(1));
+    }
+
+    #[test]
+    fn bvh_pairs_clip_like_the_boxes_they_hold() {
+        let mut rng = crate::rng::Rng(0x2545_F491_4F6C_DD1D);
+        let mut p = || DVec3::new(rng.unit(), rng.unit(), rng.unit());
+        for k in 0..20_000 {
+            let far = if k % 2 == 0 { 1.0 } else { 1e6 };
+            let origin = p() * far;
+            let boxes = [0, 1].map(|_| {
+                let (a, b) = (origin + (p() - 0.5) * 4.0, origin + (p() - 0.5) * 4.0);
+                Aabb::new(a.min(b), a.max(b))
+            });
+            let pair = BvhPair::new(&boxes[0], &boxes[1], origin, [BvhRef { first: 0, count: 0 }; 2]);
+            let Some(ray) = Ray::try_new(origin + (p() - 0.5) * 12.0, p() - 0.5) else { continue };
+            let got = pair.clip(ray.origin - origin, ray.inv_dir, 0.0, f64::INFINITY);
+            for (b, g) in boxes.iter().zip(got) {
+                // Every ray that meets the exact box meets the stored one, no
+                // later than a hair past the exact entry.
+                if let Some((t, _)) = b.clip(&ray, 0.0, f64::INFINITY) {
+                    let g = g.unwrap_or_else(|| panic!("{ray:?} meets {b:?} at {t} but not its stored box"));
+                    assert!(g <= t + 1e-9 * (1.0 + t), "{g} entered after {t}");
+                }
+            }
+        }
+    }
 }
