@@ -181,7 +181,8 @@ pub fn run(job: &Job, loader: impl FnOnce() -> Result<SceneDesc>) -> Result<Repo
         .num_threads(threads)
         .build()
         .map_err(|e| Error::Usage(format!("cannot start {threads} threads: {e}")))?;
-    let tiles = u64::from(width.div_ceil(16)) * u64::from(height.div_ceil(16));
+    let tile = crate::render::trace::TILE;
+    let tiles = u64::from(width.div_ceil(tile)) * u64::from(height.div_ceil(tile));
     let bar = if job.progress {
         let bar = indicatif::ProgressBar::new(tiles);
         bar.set_style(

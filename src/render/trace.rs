@@ -715,8 +715,11 @@ pub struct Frame {
     pub seconds: f64,
 }
 
-/// Edge of the square tiles rendered in parallel.
-const TILE: u32 = 16;
+/// Edge of the square tiles rendered in parallel: each tile's camera rays
+/// test only the objects whose image rectangle meets it, and a band is one
+/// tile high. 8 culls a little finer than 16 (bench1: 1 % fewer
+/// instructions) and gives two threads twice as many bands to share out.
+pub const TILE: u32 = 8;
 
 /// Renders `w × h` pixels through `camera` with `spp` stratified samples
 /// per pixel, in parallel over bands of tiles; `progress` is told as tiles
