@@ -1252,9 +1252,10 @@ fn combine_pending(pending: &mut Vec<Pending>, op: BoolOp, kids: &[Option<u32>])
 /// and its leaves' items to `out`. Returns the root.
 fn build_bvh(items: Vec<(u32, Aabb)>, origin: DVec3, pairs: &mut Vec<BvhPair>, out: &mut Vec<u32>) -> BvhRef {
     let mut root = BvhRef { first: 0, count: 0 };
-    // Each entry: the items of a node, and where its reference goes (the
-    // lane of a pair, or the root).
-    let mut work: Vec<(Option<(u32, usize)>, Vec<(u32, Aabb)>)> = vec![(None, items)];
+    // Each entry: where a node's reference goes (the lane of a pair, or the
+    // root), and its items.
+    type Todo = (Option<(u32, usize)>, Vec<(u32, Aabb)>);
+    let mut work: Vec<Todo> = vec![(None, items)];
     while let Some((at, mut items)) = work.pop() {
         let node = if items.len() <= BVH_LEAF_SIZE {
             let node = BvhRef { first: out.len() as u32, count: items.len() as u32 };
