@@ -126,8 +126,8 @@ impl Leaf {
             (m.transform_point3(ray.origin), m.transform_vector3(ray.dir), mag)
         };
         let noise = TANGENT_ULPS * f64::EPSILON * (mag + self.size);
-        // Only slabs and the cylinder's side read `parallel`; the sphere
-        // is spared its two roots and a division.
+        // Only slabs (a box's, a cap's) and the cylinder's side read
+        // `parallel`; the sphere is spared its two roots and a division.
         let parallel =
             if self.prim.reads_parallel() { noise * d.length() / (o.length() + self.size) } else { 0.0 };
         let prec = Precision { noise, parallel };
