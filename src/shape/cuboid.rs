@@ -16,15 +16,11 @@ const FACES: [(Part, Part); 3] =
 pub fn span(min: DVec3, max: DVec3, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
     if d.abs().min_element() <= prec.parallel {
         // Along a face plane: slab by slab, as the other primitives' caps.
-        let mut s = everywhere(Part::NegX);
-        for (i, (lo, hi)) in FACES.into_iter().enumerate() {
-            s = clip_slab(s, o[i], d[i], min[i], max[i], lo, hi, prec)?;
-        }
-        return s.t0.is_finite().then_some(s);
+        return span_by_slabs(min, max, o, d, prec);
     }
-    // No axis parallel: the three slabs at once, with `clip_slab`'s results
-    // to the bit (the same quotients, and on a tie the earlier axis names
-    // the face, as its strict comparisons do).
+    // No axis parallel: the three slabs at once, with `span_by_slabs`'s
+    // results to the bit (the same quotients, and on a tie the earlier axis
+    // names the face, as its strict comparisons do).
     let (ta, tb) = ((min - o) / d, (max - o) / d);
     let pos = d.cmpgt(DVec3::ZERO);
     let (near, far) = (DVec3::select(pos, ta, tb), DVec3::select(pos, tb, ta));
@@ -42,6 +38,16 @@ pub fn span(min: DVec3, max: DVec3, o: DVec3, d: DVec3, prec: Precision) -> Opti
     (s.t0 <= s.t1 && s.t0.is_finite()).then_some(s)
 }
 
+/// [`span`] slab by slab through [`clip_slab`], which handles a ray
+/// parallel to a face.
+fn span_by_slabs(min: DVec3, max: DVec3, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
+    let mut s = everywhere(Part::NegX);
+    for (i, (lo, hi)) in FACES.into_iter().enumerate() {
+        s = clip_slab(s, o[i], d[i], min[i], max[i], lo, hi, prec)?;
+    }
+    s.t0.is_finite().then_some(s)
+}
+
 /// The outward normal of a face.
 #[must_use]
 pub fn normal(part: Part) -> DVec3 {
@@ -52,5 +58,44 @@ pub fn normal(part: Part) -> DVec3 {
         Part::PosY => DVec3::Y,
         Part::NegZ => DVec3::NEG_Z,
         _ => DVec3::Z,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn all_slabs_at_once_match_slab_by_slab_to_the_bit() {
+        let mut rng = crate::rng::Rng(0x5851_F42D_4C95_7F2D);
+        let prec = Precision { noise: 1e-15, parallel: 1e-12 };
+        let (mut fast, mut ties) = (0, 0);
+        for k in 0..200_000 {
+            let mut r = || rng.unit() * 4.0 - 2.0;
+            let (min, max) = (DVec3::new(-1.0, -0.5, -0.25), DVec3::new(1.0, 0.5, 0.75));
+            let o = DVec3::new(r(), r(), r()) * 3.0;
+            // Every other ray aims at a corner or an edge midpoint, where the
+            // slabs' entries or exits tie and the face named must be the same.
+            let d = if k % 2 == 0 {
+                let c = DVec3::new(
+                    [min.x, max.x][k / 2 % 2],
+                    [min.y, 0.0, max.y][k / 4 % 3],
+                    [min.z, max.z][k / 12 % 2],
+                );
+                c - o
+            } else {
+                DVec3::new(r(), r(), r())
+            };
+            let (a, b) = (span(min, max, o, d, prec), span_by_slabs(min, max, o, d, prec));
+            assert_eq!(
+                a.map(|s| (s.t0.to_bits(), s.p0, s.t1.to_bits(), s.p1)),
+                b.map(|s| (s.t0.to_bits(), s.p0, s.t1.to_bits(), s.p1)),
+                "o {o} d {d}"
+            );
+            fast += usize::from(d.abs().min_element() > prec.parallel);
+            ties += usize::from(a.is_some() && k % 2 == 0);
+        }
+        // The fast path did the work, ties included.
+        assert!(fast > 190_000 && ties > 10_000, "fast {fast} ties {ties}");
     }
 }
