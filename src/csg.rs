@@ -1137,27 +1137,31 @@ fn pull(
     let from = ray.origin - origin;
     let settled = f.acc.first_end_from(f.lo).map_or(f64::INFINITY, |e| e + 2.0 * eps);
     while work.len() > base {
-        let (node, t) = work.pop().expect("the range is not empty");
-        if t > settled {
-            f.reach = f.reach.min(t - 2.0 * eps);
-            continue;
-        }
-        if node.count > 0 {
-            cands.extend_from_slice(&items[node.first as usize..(node.first + node.count) as usize]);
-            f.end = cands.len() as u32;
-            return true;
-        }
-        let pair = &bvh[node.first as usize];
-        let [a, b] = pair.clip(from, ray.inv_dir, f.lo, f.hi);
-        let (a, b) = (a.map(|t| (pair.kids[0], t)), b.map(|t| (pair.kids[1], t)));
-        match (a, b) {
-            (Some(a), Some(b)) => {
-                let (near, far) = if a.1 <= b.1 { (a, b) } else { (b, a) };
-                work.push(far);
-                work.push(near);
+        // The nearer child of a pair is taken at once, not pushed and
+        // popped again: the order of visits is the same.
+        let (mut node, mut t) = work.pop().expect("the range is not empty");
+        loop {
+            if t > settled {
+                f.reach = f.reach.min(t - 2.0 * eps);
+                break;
             }
-            (Some(x), None) | (None, Some(x)) => work.push(x),
-            (None, None) => {}
+            if node.count > 0 {
+                cands.extend_from_slice(&items[node.first as usize..(node.first + node.count) as usize]);
+                f.end = cands.len() as u32;
+                return true;
+            }
+            let pair = &bvh[node.first as usize];
+            let [a, b] = pair.clip(from, ray.inv_dir, f.lo, f.hi);
+            let (a, b) = (a.map(|t| (pair.kids[0], t)), b.map(|t| (pair.kids[1], t)));
+            (node, t) = match (a, b) {
+                (Some(a), Some(b)) => {
+                    let (near, far) = if a.1 <= b.1 { (a, b) } else { (b, a) };
+                    work.push(far);
+                    near
+                }
+                (Some(x), None) | (None, Some(x)) => x,
+                (None, None) => break,
+            };
         }
     }
     false
