@@ -415,9 +415,15 @@ struct Frame {
     acc: SpanList,
     lo: f64,
     hi: f64,
-    /// `acc` is exact on `[lo, reach)`; infinite when it is exact on the
-    /// whole window (always, for [`Want::All`]).
+    /// `acc` is exact on `[lo, min(reach, cover))`, where `reach` is the
+    /// part of the operands after the first (and of the BVH nodes a lazy
+    /// union left unopened): infinite when `acc` is exact on the whole
+    /// window (always, for [`Want::All`]).
     reach: f64,
+    /// The first operand's part: how far it is exact. For a difference it
+    /// moves on past every cutter that spans it, since inside a cutter the
+    /// result is empty whatever the operand holds (see [`cover_past`]).
+    cover: f64,
     /// For a union walking its BVH near to far: where its range of
     /// `Scratch::bvh_work` begins.
     lazy: Option<u32>,
@@ -898,9 +904,16 @@ impl Solid {
             let Kind::Bool(op) = self.nodes[f.node as usize].kind else {
                 unreachable!("only booleans push frames")
             };
-            f.reach = f.reach.min(reach);
-            reach = f64::INFINITY;
             let first = f.next == f.start;
+            if first {
+                f.cover = reach;
+            } else {
+                if f.cover < f64::INFINITY && op == BoolOp::Difference {
+                    f.cover = cover_past(&value, f.cover, reach, eps);
+                }
+                f.reach = f.reach.min(reach);
+            }
+            reach = f64::INFINITY;
             let spare = &mut scratch.spare;
             // What is left in `value` is spent: the next leaf's spans replace
             // it, keeping its buffer for reuse.
@@ -936,7 +949,7 @@ impl Solid {
                     give_spare(spare, std::mem::take(&mut f.acc));
                 }
                 let (start, lazy) = (f.start, f.lazy);
-                reach = f.reach;
+                reach = f.reach.min(f.cover);
                 // Dropped in place: its list is inline and empty now.
                 scratch.stack.truncate(scratch.stack.len() - 1);
                 scratch.cands.truncate(start as usize);
@@ -952,7 +965,7 @@ impl Solid {
                 // classified there.
                 if let Some((a, b)) = f.acc.extent() {
                     f.lo = f.lo.max(a - eps);
-                    f.hi = f.hi.min(b + eps).min(f.reach);
+                    f.hi = f.hi.min(b + eps).min(f.reach.min(f.cover));
                 }
             }
         }
@@ -1040,6 +1053,7 @@ impl Solid {
                     lo,
                     hi,
                     reach: f64::INFINITY,
+                    cover: f64::INFINITY,
                     lazy,
                 });
                 if let Some(base) = lazy {
@@ -1109,6 +1123,30 @@ fn first_end_after(spans: &SpanList, lo: f64, from: f64) -> Option<(Hit, bool)> 
             Some((s.exit, false))
         } else {
             None
+        }
+    })
+}
+
+/// How far a difference's result is exact, from `cover` (how far it was)
+/// and the spans of one of its cutters, exact before `reach`: past a
+/// cutter's span that starts before `cover` and ends after it.
+///
+/// Inside a cutter the difference is empty whatever its first operand
+/// holds, so a first operand known only up to `cover` leaves the result
+/// exact up to where the cutter ends. Both ends keep `2 eps` of margin:
+/// within `eps` of a cutter's faces, ends of the operand can fuse with
+/// them, and the operand is not known there.
+///
+/// This is what spares a second pass for every solid in a hole's way: a
+/// ray down a hole drilled through a union of many parts finds the union's
+/// nearest parts inside the hole, cut away, and goes on from the far end of
+/// the hole instead of from the first part.
+fn cover_past(cutter: &SpanList, cover: f64, reach: f64, eps: f64) -> f64 {
+    cutter.as_slice().iter().fold(cover, |c, s| {
+        if s.enter.t <= c - 2.0 * eps && s.exit.t - 2.0 * eps > c {
+            (s.exit.t - 2.0 * eps).min(reach).max(c)
+        } else {
+            c
         }
     })
 }
@@ -1299,6 +1337,30 @@ fn build_bvh(items: Vec<(u32, Aabb)>, origin: DVec3, pairs: &mut Vec<BvhPair>, o
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_difference_is_exact_past_the_cutter_spans_that_hold_its_reach() {
+        let eps = 1e-6;
+        let inf = f64::INFINITY;
+        let hit = |t| Hit { t, leaf: 0, part: Part::Sphere, flip: false };
+        let cutter =
+            |v: &[(f64, f64)]| SpanList::from_sorted(v.iter().map(|&(a, b)| Span::new(hit(a), hit(b))), eps);
+        // A cutter inside from 1 to 5 holds a reach of 2: exact to 2 eps
+        // short of its far face, or of its own reach if that is nearer.
+        assert_eq!(cover_past(&cutter(&[(1.0, 5.0)]), 2.0, inf, eps), 5.0 - 2.0 * eps);
+        assert_eq!(cover_past(&cutter(&[(1.0, 5.0)]), 2.0, 3.0, eps), 3.0);
+        // Cutter after cutter: the second starts before where the first
+        // moved the reach to, and moves it on.
+        let moved = cover_past(&cutter(&[(1.0, 5.0)]), 2.0, inf, eps);
+        assert_eq!(cover_past(&cutter(&[(4.0, 7.0)]), moved, inf, eps), 7.0 - 2.0 * eps);
+        // Spans that start less than 2 eps before the reach, or after it,
+        // or end less than 2 eps after it, move nothing.
+        for (a, b) in [(2.0 - eps, 5.0), (2.5, 5.0), (0.0, 1.0), (0.0, 2.0 + eps)] {
+            assert_eq!(cover_past(&cutter(&[(a, b)]), 2.0, inf, eps), 2.0, "span {a}..{b}");
+        }
+        // A cutter known less far than the reach does not move it back.
+        assert_eq!(cover_past(&cutter(&[(1.0, 5.0)]), 2.0, 1.5, eps), 2.0);
+    }
 
     #[test]
     fn bvh_offsets_round_outward_by_at_least_one_ulp() {
