@@ -396,62 +396,67 @@ fn combine(
     eps: f64,
     out: &mut SpanList,
 ) {
+    // The sweep compares only the `t` of the next ends; a whole end is read
+    // at a transition, and the previous end is kept as where it lies.
+    let end = |s: &Span, inside: bool| if inside { s.exit } else { s.enter };
+    let reported = |from_a: bool, k: usize, inside: bool| {
+        if from_a {
+            end(&a[k], inside)
+        } else if flip_b {
+            end(&b[k], inside).flipped()
+        } else {
+            end(&b[k], inside)
+        }
+    };
     let (mut i, mut j) = (0, 0);
     let (mut in_a, mut in_b) = (false, false);
     let mut start: Option<Hit> = None;
-    // The previous end taken: as reported, whether from `a`, and the state
-    // before it.
-    let mut prev: Option<(Hit, bool, bool, bool)> = None;
-    let next = |list: &[Span], k: usize, inside: bool| -> Option<Hit> {
-        list.get(k).map(|s| if inside { s.exit } else { s.enter })
-    };
+    // The previous end taken: whether from `a`, its span's index, whether
+    // it was that span's exit, and the state before it.
+    let mut prev: Option<(bool, usize, bool, bool, bool)> = None;
     let toggled = |(x, y): (bool, bool), from_a: bool| if from_a { (!x, y) } else { (x, !y) };
     loop {
-        let ha = next(a, i, in_a);
-        let hb = next(b, j, in_b);
-        let take_a = match (ha, hb) {
+        let take_a = match (a.get(i), b.get(j)) {
             (None, None) => break,
             (Some(_), None) => true,
             (None, Some(_)) => false,
             (Some(x), Some(y)) => {
+                let (x, y) = (end(x, in_a).t, end(y, in_b).t);
                 // Entries before exits at equal t.
-                x.t < y.t || (x.t == y.t && (!in_a || in_b))
+                x < y || (x == y && (!in_a || in_b))
             }
         };
         let was = (in_a, in_b);
         let before = op(in_a, in_b);
-        let hit = if take_a {
-            let h = ha.expect("checked above");
-            if in_a {
-                i += 1;
-            }
+        let (k, inside) = if take_a { (i, in_a) } else { (j, in_b) };
+        if take_a {
+            i += usize::from(in_a);
             in_a = !in_a;
-            h
         } else {
-            let h = hb.expect("checked above");
-            if in_b {
-                j += 1;
-            }
+            j += usize::from(in_b);
             in_b = !in_b;
-            if flip_b { h.flipped() } else { h }
-        };
+        }
         let after = op(in_a, in_b);
         if before != after {
+            let hit = reported(take_a, k, inside);
             let mut shown = hit;
             // The other list's end just before, which made no transition:
             // taken after this one, it would have made this transition.
-            if let Some((p, p_from_a, s0a, s0b)) = prev
+            if let Some((p_from_a, pk, p_inside, s0a, s0b)) = prev
                 && p_from_a != take_a
-                && hit.t - p.t <= eps
-                && op(s0a, s0b) == before
-                && op(toggled((s0a, s0b), take_a).0, toggled((s0a, s0b), take_a).1) == before
-                && p.leaf < shown.leaf
             {
-                shown = Hit { t: hit.t, ..p };
+                let p = reported(p_from_a, pk, p_inside);
+                if hit.t - p.t <= eps
+                    && op(s0a, s0b) == before
+                    && op(toggled((s0a, s0b), take_a).0, toggled((s0a, s0b), take_a).1) == before
+                    && p.leaf < shown.leaf
+                {
+                    shown = Hit { t: hit.t, ..p };
+                }
             }
             // The other list's end just after: taken before this one, it
             // would have made this transition, and this one none.
-            let other = if take_a { next(b, j, in_b) } else { next(a, i, in_a) };
+            let other = if take_a { b.get(j).map(|s| end(s, in_b)) } else { a.get(i).map(|s| end(s, in_a)) };
             if let Some(n) = other
                 && n.t - hit.t <= eps
                 && n.leaf < shown.leaf
@@ -469,7 +474,7 @@ fn combine(
                 out.push_raw(Span::new(s, shown), eps);
             }
         }
-        prev = Some((hit, take_a, was.0, was.1));
+        prev = Some((take_a, k, inside, was.0, was.1));
     }
     out.drop_short(eps);
 }
@@ -500,6 +505,143 @@ fn merge(last: &mut Span, s: Span, eps: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sweep as first written, which read whole ends at every step:
+    /// [`combine`] must report the same spans, bit for bit.
+    fn combine_reference(
+        a: &[Span],
+        b: &[Span],
+        op: impl Fn(bool, bool) -> bool,
+        flip_b: bool,
+        eps: f64,
+        out: &mut SpanList,
+    ) {
+        let (mut i, mut j) = (0, 0);
+        let (mut in_a, mut in_b) = (false, false);
+        let mut start: Option<Hit> = None;
+        // The previous end taken: as reported, whether from `a`, and the state
+        // before it.
+        let mut prev: Option<(Hit, bool, bool, bool)> = None;
+        let next = |list: &[Span], k: usize, inside: bool| -> Option<Hit> {
+            list.get(k).map(|s| if inside { s.exit } else { s.enter })
+        };
+        let toggled = |(x, y): (bool, bool), from_a: bool| if from_a { (!x, y) } else { (x, !y) };
+        loop {
+            let ha = next(a, i, in_a);
+            let hb = next(b, j, in_b);
+            let take_a = match (ha, hb) {
+                (None, None) => break,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (Some(x), Some(y)) => {
+                    // Entries before exits at equal t.
+                    x.t < y.t || (x.t == y.t && (!in_a || in_b))
+                }
+            };
+            let was = (in_a, in_b);
+            let before = op(in_a, in_b);
+            let hit = if take_a {
+                let h = ha.expect("checked above");
+                if in_a {
+                    i += 1;
+                }
+                in_a = !in_a;
+                h
+            } else {
+                let h = hb.expect("checked above");
+                if in_b {
+                    j += 1;
+                }
+                in_b = !in_b;
+                if flip_b { h.flipped() } else { h }
+            };
+            let after = op(in_a, in_b);
+            if before != after {
+                let mut shown = hit;
+                // The other list's end just before, which made no transition:
+                // taken after this one, it would have made this transition.
+                if let Some((p, p_from_a, s0a, s0b)) = prev
+                    && p_from_a != take_a
+                    && hit.t - p.t <= eps
+                    && op(s0a, s0b) == before
+                    && op(toggled((s0a, s0b), take_a).0, toggled((s0a, s0b), take_a).1) == before
+                    && p.leaf < shown.leaf
+                {
+                    shown = Hit { t: hit.t, ..p };
+                }
+                // The other list's end just after: taken before this one, it
+                // would have made this transition, and this one none.
+                let other = if take_a { next(b, j, in_b) } else { next(a, i, in_a) };
+                if let Some(n) = other
+                    && n.t - hit.t <= eps
+                    && n.leaf < shown.leaf
+                {
+                    let first = toggled(was, !take_a);
+                    let both = toggled((in_a, in_b), !take_a);
+                    if op(first.0, first.1) == after && op(both.0, both.1) == after {
+                        let n = if take_a && flip_b { n.flipped() } else { n };
+                        shown = Hit { t: hit.t, ..n };
+                    }
+                }
+                if after {
+                    start = Some(shown);
+                } else if let Some(s) = start.take() {
+                    out.push_raw(Span::new(s, shown), eps);
+                }
+            }
+            prev = Some((hit, take_a, was.0, was.1));
+        }
+        out.drop_short(eps);
+    }
+
+    #[test]
+    fn the_sweep_reports_what_the_first_one_did_bit_for_bit() {
+        // Ends on a coarse grid, some nudged by a few ulps or by about the
+        // tolerance, so that ties and near-ties between the lists abound.
+        let eps = 1e-9;
+        let mut rng = crate::rng::Rng(0x9E37_79B9_7F4A_7C15);
+        let parts = [Part::Sphere, Part::NegX, Part::PosZ, Part::Side, Part::Facet(7)];
+        let random_list = |rng: &mut crate::rng::Rng| {
+            let n = (rng.unit() * 4.0) as usize;
+            let mut ts: Vec<f64> = (0..2 * n)
+                .map(|_| {
+                    let t = (rng.unit() * 8.0).floor() / 4.0;
+                    match (rng.unit() * 4.0) as u32 {
+                        0 => t,
+                        1 => t + 1e-15 * (rng.unit() - 0.5),
+                        2 => t + eps * (rng.unit() * 2.0 - 1.0),
+                        _ => t + rng.unit() * 0.25,
+                    }
+                })
+                .collect();
+            ts.sort_by(f64::total_cmp);
+            let mut hit = |t| Hit {
+                t,
+                leaf: (rng.unit() * 4.0) as u32,
+                part: parts[(rng.unit() * parts.len() as f64) as usize],
+                flip: rng.unit() < 0.3,
+            };
+            let raw = ts.chunks(2).map(|p| Span::new(hit(p[0]), hit(p[1]))).collect();
+            SpanList::from_unsorted(raw, eps)
+        };
+        let mut compared = 0;
+        for _ in 0..200_000 {
+            let (a, b) = (random_list(&mut rng), random_list(&mut rng));
+            for (op, flip_b) in [(0, false), (1, false), (2, true)] {
+                let f = |x: bool, y: bool| match op {
+                    0 => x || y,
+                    1 => x && y,
+                    _ => x && !y,
+                };
+                let (mut got, mut want) = (SpanList::new(), SpanList::new());
+                combine(a.as_slice(), b.as_slice(), f, flip_b, eps, &mut got);
+                combine_reference(a.as_slice(), b.as_slice(), f, flip_b, eps, &mut want);
+                assert_eq!(got, want, "op {op} on {a:?} and {b:?}");
+                compared += usize::from(!want.is_empty());
+            }
+        }
+        assert!(compared > 100_000, "only {compared} non-empty results");
+    }
 
     fn h(t: f64, leaf: u32) -> Hit {
         Hit { t, leaf, part: Part::Sphere, flip: false }
