@@ -456,7 +456,11 @@ fn combine(
             }
             // The other list's end just after: taken before this one, it
             // would have made this transition, and this one none.
-            let other = if take_a { b.get(j).map(|s| end(s, in_b)) } else { a.get(i).map(|s| end(s, in_a)) };
+            let other = if take_a {
+                (j < b.len()).then(|| reported(false, j, in_b))
+            } else {
+                (i < a.len()).then(|| reported(true, i, in_a))
+            };
             if let Some(n) = other
                 && n.t - hit.t <= eps
                 && n.leaf < shown.leaf
@@ -464,7 +468,6 @@ fn combine(
                 let first = toggled(was, !take_a);
                 let both = toggled((in_a, in_b), !take_a);
                 if op(first.0, first.1) == after && op(both.0, both.1) == after {
-                    let n = if take_a && flip_b { n.flipped() } else { n };
                     shown = Hit { t: hit.t, ..n };
                 }
             }
