@@ -686,7 +686,7 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
          + casting one primary ray per pixel, {}x{}, closest hit (Embree, one thread), best of {} casts; \
          first image s = boolean + build + cast. raycsg: Solid::build, then primary-ray classification \
          (every span of each ray; first-hit: only its first crossing, as Embree's closest hit) on 1 thread, \
-         best of {}; its volume is the reference of the volume \
+         best of {}, the rays made before timing as Embree's are; its volume is the reference of the volume \
          error: by the kernel's integration (`volume --rel-tol {:e}`), or for the sphere unions by the \
          midpoint rule on a grid of {}x{} z rays of exact inside length (± its change from half the grid)\n{}{notes}",
         versions.as_deref().unwrap_or("manifold3d, embreex"),
