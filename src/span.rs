@@ -396,6 +396,11 @@ fn combine(
     eps: f64,
     out: &mut SpanList,
 ) {
+    if let ([x], [y]) = (a, b)
+        && apart(x, y, eps)
+    {
+        return combine_apart(x, y, op, flip_b, eps, out);
+    }
     // The sweep compares only the `t` of the next ends; a whole end is read
     // at a transition, and the previous end is kept as where it lies.
     let end = |s: &Span, inside: bool| if inside { s.exit } else { s.enter };
@@ -478,6 +483,53 @@ fn combine(
             }
         }
         prev = Some((take_a, k, inside, was.0, was.1));
+    }
+    out.drop_short(eps);
+}
+
+/// Whether no end of `x` lies within `eps` of an end of `y` (false if any
+/// is NaN).
+#[inline]
+fn apart(x: &Span, y: &Span, eps: f64) -> bool {
+    let far = |p: f64, q: f64| (p - q).abs() > eps;
+    far(x.enter.t, y.enter.t)
+        && far(x.enter.t, y.exit.t)
+        && far(x.exit.t, y.enter.t)
+        && far(x.exit.t, y.exit.t)
+}
+
+/// [`combine`] for one span against one whose ends are all [`apart`] from
+/// its own (the common case of two convex leaves): no tie rule can apply,
+/// so the four ends are taken in order of `t` and each transition reports
+/// its own end, which is what the full sweep does then.
+#[inline]
+fn combine_apart(
+    x: &Span,
+    y: &Span,
+    op: impl Fn(bool, bool) -> bool,
+    flip_b: bool,
+    eps: f64,
+    out: &mut SpanList,
+) {
+    let flip = |h: Hit| if flip_b { h.flipped() } else { h };
+    let (xs, ys) = ([x.enter, x.exit], [flip(y.enter), flip(y.exit)]);
+    let (mut i, mut j) = (0, 0);
+    let mut start: Option<Hit> = None;
+    for _ in 0..4 {
+        let take_x = j == 2 || (i < 2 && xs[i].t < ys[j].t);
+        let hit = if take_x { xs[i] } else { ys[j] };
+        if take_x {
+            i += 1;
+        } else {
+            j += 1;
+        }
+        // Inside a span once its entry is taken and until its exit is.
+        match (op(i == 1, j == 1), start.take()) {
+            (true, None) => start = Some(hit),
+            (true, Some(s)) => start = Some(s),
+            (false, Some(s)) => out.push_raw(Span::new(s, hit), eps),
+            (false, None) => {}
+        }
     }
     out.drop_short(eps);
 }
@@ -627,9 +679,12 @@ mod tests {
             let raw = ts.chunks(2).map(|p| Span::new(hit(p[0]), hit(p[1]))).collect();
             SpanList::from_unsorted(raw, eps)
         };
-        let mut compared = 0;
+        let (mut compared, mut apart_pairs) = (0, 0);
         for _ in 0..200_000 {
             let (a, b) = (random_list(&mut rng), random_list(&mut rng));
+            // One span against one, well apart: `combine_apart`'s case.
+            apart_pairs +=
+                usize::from(matches!((a.as_slice(), b.as_slice()), ([x], [y]) if apart(x, y, eps)));
             for (op, flip_b) in [(0, false), (1, false), (2, true)] {
                 let f = |x: bool, y: bool| match op {
                     0 => x || y,
@@ -644,6 +699,7 @@ mod tests {
             }
         }
         assert!(compared > 100_000, "only {compared} non-empty results");
+        assert!(apart_pairs > 5_000, "only {apart_pairs} pairs of single spans apart");
     }
 
     fn h(t: f64, leaf: u32) -> Hit {
