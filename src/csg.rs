@@ -309,9 +309,8 @@ pub struct Solid {
     nodes: Vec<Node>,
     children: Vec<u32>,
     bvh: Vec<BvhPair>,
-    /// Per node: for a union with many children, the root of a BVH over
-    /// them (its box is the node's `bounds`).
-    bvh_roots: Vec<Option<BvhRef>>,
+    /// Per node: how a walk opens it.
+    opening: Vec<Opening>,
     bvh_items: Vec<u32>,
     leaves: Vec<Leaf>,
     /// `None` for the empty solid.
@@ -427,6 +426,19 @@ struct Frame {
     /// For a union walking its BVH near to far: where its range of
     /// `Scratch::bvh_work` begins.
     lazy: Option<u32>,
+}
+
+/// How a walk opens a boolean node.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Opening {
+    /// A frame visits the children in turn.
+    Frame,
+    /// Every child is a leaf: their spans are folded at once, as a frame
+    /// would fold them but without one (see [`Solid::fold_leaves`]).
+    Leaves,
+    /// A union with many children: through the BVH over them, whose root
+    /// this is (its box is the node's `bounds`).
+    Bvh(BvhRef),
 }
 
 /// A node under construction: its children may still be spliced into its parent.
@@ -687,13 +699,18 @@ impl Solid {
                 }
             }
         }
-        let (mut bvh, mut bvh_items, mut bvh_roots) = (Vec::new(), Vec::new(), vec![None; nodes.len()]);
+        let (mut bvh, mut bvh_items, mut opening) =
+            (Vec::new(), Vec::new(), vec![Opening::Frame; nodes.len()]);
         for i in 0..nodes.len() {
             let n = nodes[i];
+            let kids = &children[n.first as usize..(n.first + n.count) as usize];
             if n.kind == Kind::Bool(BoolOp::Union) && n.count as usize >= BVH_MIN_CHILDREN {
-                let kids = &children[n.first as usize..(n.first + n.count) as usize];
                 let items: Vec<(u32, Aabb)> = kids.iter().map(|&c| (c, nodes[c as usize].bounds)).collect();
-                bvh_roots[i] = Some(build_bvh(items, n.bounds.center(), &mut bvh, &mut bvh_items));
+                opening[i] = Opening::Bvh(build_bvh(items, n.bounds.center(), &mut bvh, &mut bvh_items));
+            } else if matches!(n.kind, Kind::Bool(_))
+                && kids.iter().all(|&c| matches!(nodes[c as usize].kind, Kind::Leaf(_)))
+            {
+                opening[i] = Opening::Leaves;
             }
         }
         let lone_convex = match nodes.first() {
@@ -706,7 +723,7 @@ impl Solid {
             nodes,
             children,
             bvh,
-            bvh_roots,
+            opening,
             bvh_items,
             leaves,
             tol,
@@ -1019,20 +1036,26 @@ impl Solid {
                 replace_spare(&mut scratch.spare, value, spans);
                 false
             }
-            Kind::Bool(_) => {
+            Kind::Bool(op) => {
+                let opening = self.opening[id as usize];
+                if opening == Opening::Leaves {
+                    // Exact on the whole window, as a frame of leaves is.
+                    self.fold_leaves(node, op, ray, (lo, hi), eps, &mut scratch.spare, value);
+                    return false;
+                }
                 let start = scratch.cands.len() as u32;
-                let lazy = match self.bvh_roots[id as usize] {
-                    Some(root) if want == Want::First => {
+                let lazy = match opening {
+                    Opening::Bvh(root) if want == Want::First => {
                         // Near to far: the root's box was clipped above.
                         let base = scratch.bvh_work.len() as u32;
                         scratch.bvh_work.push((root, lo));
                         Some(base)
                     }
-                    Some(root) => {
+                    Opening::Bvh(root) => {
                         self.bvh_candidates(id, root, ray, lo, hi, scratch);
                         None
                     }
-                    None => {
+                    Opening::Frame | Opening::Leaves => {
                         scratch.cands.extend_from_slice(
                             &self.children[node.first as usize..(node.first + node.count) as usize],
                         );
@@ -1070,6 +1093,65 @@ impl Solid {
                 true
             }
         }
+    }
+
+    /// The spans of the boolean `node`, all of whose children are leaves,
+    /// over `(lo, hi)` (the window clipped to its bounds), put in `value`
+    /// (whose spans are spent): what a frame of the walk would find, fold
+    /// for fold and to the bit, without the frame. Each child is clipped to
+    /// its box; a union gathers its children's spans and merges them once,
+    /// an intersection or a difference folds them in turn, stops once
+    /// nothing is left and classifies later children only over the extent
+    /// of what is.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn fold_leaves(
+        &self,
+        node: &Node,
+        op: BoolOp,
+        ray: &Ray,
+        (mut lo, mut hi): (f64, f64),
+        eps: f64,
+        spare: &mut Vec<SpanList>,
+        value: &mut SpanList,
+    ) {
+        let kids = &self.children[node.first as usize..(node.first + node.count) as usize];
+        let mut acc = SpanList::new();
+        for (k, &c) in kids.iter().enumerate() {
+            let child = &self.nodes[c as usize];
+            let Kind::Leaf(l) = child.kind else { unreachable!("only leaves are folded") };
+            let spans = match child.bounds.clip(ray, lo, hi) {
+                Some((a, b)) => self.leaves[l as usize].spans(l, ray, a, b, eps, spare),
+                None => SpanList::new(),
+            };
+            if k == 0 || (acc.is_empty() && op == BoolOp::Union) {
+                replace_spare(spare, &mut acc, spans);
+            } else {
+                if op == BoolOp::Union {
+                    if !acc.spilled() && acc.len() + spans.len() > INLINE_SPANS {
+                        let mut room = take_spare(spare);
+                        room.append_unsorted(&acc);
+                        acc = room;
+                    }
+                    acc.append_unsorted(&spans);
+                } else if !spans.is_empty() || op == BoolOp::Intersection {
+                    let mut out = take_spare(spare);
+                    acc.combine_into(&spans, op, eps, &mut out);
+                    replace_spare(spare, &mut acc, out);
+                }
+                give_spare(spare, spans);
+            }
+            if op != BoolOp::Union {
+                // The result lies within `acc`.
+                let Some((a, b)) = acc.extent() else { break };
+                lo = lo.max(a - eps);
+                hi = hi.min(b + eps);
+            }
+        }
+        if op == BoolOp::Union {
+            acc.regularize(eps);
+        }
+        replace_spare(spare, value, acc);
     }
 
     /// Appends to `scratch.cands` the union children whose BVH leaves the
@@ -1360,6 +1442,96 @@ mod tests {
         }
         // A cutter known less far than the reach does not move it back.
         assert_eq!(cover_past(&cutter(&[(1.0, 5.0)]), 2.0, 1.5, eps), 2.0);
+    }
+
+    /// A random model: a boolean of one to eight leaves on a quarter grid
+    /// (so that faces coincide, or nearly: some are nudged by ulps or by
+    /// about the tolerance), some of which are booleans of leaves in turn.
+    fn random_leafy_model(rng: &mut crate::rng::Rng) -> Model {
+        use crate::error::SourcePos;
+        use crate::model::{ModelNode, NodeKind, Primitive};
+        fn grid(rng: &mut crate::rng::Rng) -> f64 {
+            let v = (rng.unit() * 8.0).floor() / 4.0 - 1.0;
+            match (rng.unit() * 4.0) as u32 {
+                0 => v + 1e-15 * (rng.unit() - 0.5),
+                1 => v + 1e-9 * (rng.unit() - 0.5),
+                _ => v,
+            }
+        }
+        fn leaf(m: &mut Model, rng: &mut crate::rng::Rng) -> usize {
+            let size = |rng: &mut crate::rng::Rng| 0.25 + (rng.unit() * 6.0).floor() / 4.0;
+            let prim = match (rng.unit() * 4.0) as u32 {
+                0 => Primitive::sphere(size(rng)),
+                1 => Primitive::cuboid(DVec3::new(size(rng), size(rng), size(rng)), false),
+                2 => Primitive::cylinder(size(rng), size(rng) / 2.0, false),
+                _ => Primitive::cone(size(rng), size(rng) / 2.0, (rng.unit() * 2.0).floor() / 8.0, false),
+            };
+            let mut node =
+                ModelNode::new(NodeKind::Primitive(prim.expect("valid sizes")), SourcePos::default());
+            node.parent_from_local = DAffine3::from_translation(DVec3::new(grid(rng), grid(rng), grid(rng)));
+            if rng.unit() < 0.3 {
+                node.parent_from_local *= DAffine3::from_rotation_z(rng.unit() * 6.0);
+            }
+            m.push(node)
+        }
+        fn boolean(m: &mut Model, rng: &mut crate::rng::Rng, depth: u32) -> usize {
+            let op = [BoolOp::Union, BoolOp::Intersection, BoolOp::Difference][(rng.unit() * 3.0) as usize];
+            let id = m.push(ModelNode::new(NodeKind::Bool(op), SourcePos::default()));
+            for _ in 0..1 + (rng.unit() * 8.0) as usize {
+                let kid =
+                    if depth > 0 && rng.unit() < 0.3 { boolean(m, rng, depth - 1) } else { leaf(m, rng) };
+                m.add_child(id, kid);
+            }
+            id
+        }
+        let mut m = Model::new("test");
+        m.root = Some(boolean(&mut m, rng, 1));
+        m
+    }
+
+    #[test]
+    fn folding_leaves_finds_what_a_frame_does_bit_for_bit() {
+        let mut rng = crate::rng::Rng(0x2545_F491_4F6C_DD1D);
+        let (mut scratch, mut folded, mut nonempty) = (Scratch::default(), 0, 0);
+        for _ in 0..6_000 {
+            let model = random_leafy_model(&mut rng);
+            let Ok(solid) = Solid::build(&model) else { continue };
+            let mut framed = solid.clone();
+            for o in &mut framed.opening {
+                if *o == Opening::Leaves {
+                    *o = Opening::Frame;
+                    folded += 1;
+                }
+            }
+            for k in 0..20 {
+                // Rays aimed at where the leaves lie; every other one runs
+                // along the grid's axes, along faces and through edges.
+                let target = DVec3::new(rng.unit(), rng.unit(), rng.unit()) * 3.0 - 1.0;
+                let (origin, dir) = if k % 2 == 0 {
+                    let mut d = DVec3::ZERO;
+                    d[(rng.unit() * 3.0) as usize] = if rng.unit() < 0.5 { 1.0 } else { -1.0 };
+                    ((target * 4.0).round() / 4.0 - d * 4.0, d)
+                } else {
+                    let origin = DVec3::new(rng.unit(), rng.unit(), rng.unit()) * 8.0 - 4.0;
+                    (origin, (target - origin).normalize())
+                };
+                let ray = Ray::new(origin, dir);
+                let (lo, hi) = if k % 3 == 0 {
+                    (f64::NEG_INFINITY, f64::INFINITY)
+                } else {
+                    (rng.unit() * 6.0, 6.0 + rng.unit() * 4.0)
+                };
+                let want = framed.spans_with(&ray, lo, hi, &mut scratch);
+                assert_eq!(solid.spans_with(&ray, lo, hi, &mut scratch), want, "{model:?} on {ray:?}");
+                assert_eq!(
+                    solid.first_crossing(&ray, lo, hi, &mut scratch),
+                    framed.first_crossing(&ray, lo, hi, &mut scratch),
+                    "{model:?} on {ray:?}"
+                );
+                nonempty += usize::from(!want.is_empty());
+            }
+        }
+        assert!(folded > 3_000 && nonempty > 15_000, "{folded} folded nodes, {nonempty} rays inside");
     }
 
     #[test]
