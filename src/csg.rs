@@ -300,6 +300,9 @@ fn offset_above(x: f64) -> f32 {
 /// Unions with at least this many children get a BVH; below it, testing
 /// every child's box is as fast.
 const BVH_MIN_CHILDREN: usize = 6;
+/// Booleans at most this high above their leaves (and with no BVH below)
+/// are folded without frames: the recursion of [`Solid::fold`] is as deep.
+const MAX_FOLD_HEIGHT: u32 = 4;
 /// Items per BVH leaf.
 const BVH_LEAF_SIZE: usize = 2;
 
@@ -433,9 +436,10 @@ struct Frame {
 enum Opening {
     /// A frame visits the children in turn.
     Frame,
-    /// Every child is a leaf: their spans are folded at once, as a frame
-    /// would fold them but without one (see [`Solid::fold_leaves`]).
-    Leaves,
+    /// Every child is a leaf or a folded boolean, and the node is at most
+    /// [`MAX_FOLD_HEIGHT`] above its leaves: its spans are folded at once,
+    /// as frames would fold them but without one (see [`Solid::fold`]).
+    Fold,
     /// A union with many children: through the BVH over them, whose root
     /// this is (its box is the node's `bounds`).
     Bvh(BvhRef),
@@ -707,10 +711,25 @@ impl Solid {
             if n.kind == Kind::Bool(BoolOp::Union) && n.count as usize >= BVH_MIN_CHILDREN {
                 let items: Vec<(u32, Aabb)> = kids.iter().map(|&c| (c, nodes[c as usize].bounds)).collect();
                 opening[i] = Opening::Bvh(build_bvh(items, n.bounds.center(), &mut bvh, &mut bvh_items));
-            } else if matches!(n.kind, Kind::Bool(_))
-                && kids.iter().all(|&c| matches!(nodes[c as usize].kind, Kind::Leaf(_)))
+            }
+        }
+        // Children come after their parents: heights over the leaves are
+        // known once the later nodes are done.
+        let mut height = vec![0; nodes.len()];
+        for i in (0..nodes.len()).rev() {
+            let n = nodes[i];
+            if matches!(n.kind, Kind::Leaf(_)) || opening[i] != Opening::Frame {
+                continue;
+            }
+            let kids = &children[n.first as usize..(n.first + n.count) as usize];
+            let foldable = |c: u32| match nodes[c as usize].kind {
+                Kind::Leaf(_) => Some(0),
+                Kind::Bool(_) => (opening[c as usize] == Opening::Fold).then_some(height[c as usize]),
+            };
+            if let Some(h) = kids.iter().try_fold(0, |h, &c| foldable(c).map(|k| h.max(k)))
+                && h < MAX_FOLD_HEIGHT
             {
-                opening[i] = Opening::Leaves;
+                (opening[i], height[i]) = (Opening::Fold, h + 1);
             }
         }
         let lone_convex = match nodes.first() {
@@ -1038,9 +1057,9 @@ impl Solid {
             }
             Kind::Bool(op) => {
                 let opening = self.opening[id as usize];
-                if opening == Opening::Leaves {
-                    // Exact on the whole window, as a frame of leaves is.
-                    self.fold_leaves(node, op, ray, (lo, hi), eps, &mut scratch.spare, value);
+                if opening == Opening::Fold {
+                    // Exact on the whole window, as frames with no BVH are.
+                    self.fold(node, op, ray, (lo, hi), eps, &mut scratch.spare, value);
                     return false;
                 }
                 let start = scratch.cands.len() as u32;
@@ -1055,7 +1074,7 @@ impl Solid {
                         self.bvh_candidates(id, root, ray, lo, hi, scratch);
                         None
                     }
-                    Opening::Frame | Opening::Leaves => {
+                    Opening::Frame | Opening::Fold => {
                         scratch.cands.extend_from_slice(
                             &self.children[node.first as usize..(node.first + node.count) as usize],
                         );
@@ -1095,17 +1114,16 @@ impl Solid {
         }
     }
 
-    /// The spans of the boolean `node`, all of whose children are leaves,
-    /// over `(lo, hi)` (the window clipped to its bounds), put in `value`
-    /// (whose spans are spent): what a frame of the walk would find, fold
-    /// for fold and to the bit, without the frame. Each child is clipped to
-    /// its box; a union gathers its children's spans and merges them once,
-    /// an intersection or a difference folds them in turn, stops once
-    /// nothing is left and classifies later children only over the extent
-    /// of what is.
+    /// The spans of the boolean `node` (opened by [`Opening::Fold`]) over
+    /// `(lo, hi)`, the window clipped to its bounds, put in `value` (whose
+    /// spans are spent): what frames of the walk would find, fold for fold
+    /// and to the bit, without them. Each child is clipped to its box (and
+    /// a boolean child folded in turn); a union gathers its children's
+    /// spans and merges them once, an intersection or a difference folds
+    /// them in turn, stops once nothing is left and classifies later
+    /// children only over the extent of what is.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn fold_leaves(
+    fn fold(
         &self,
         node: &Node,
         op: BoolOp,
@@ -1119,10 +1137,14 @@ impl Solid {
         let mut acc = SpanList::new();
         for (k, &c) in kids.iter().enumerate() {
             let child = &self.nodes[c as usize];
-            let Kind::Leaf(l) = child.kind else { unreachable!("only leaves are folded") };
-            let spans = match child.bounds.clip(ray, lo, hi) {
-                Some((a, b)) => self.leaves[l as usize].spans(l, ray, a, b, eps, spare),
-                None => SpanList::new(),
+            let spans = match (child.bounds.clip(ray, lo, hi), child.kind) {
+                (Some((a, b)), Kind::Leaf(l)) => self.leaves[l as usize].spans(l, ray, a, b, eps, spare),
+                (Some(window), Kind::Bool(op)) => {
+                    let mut spans = SpanList::new();
+                    self.fold(child, op, ray, window, eps, spare, &mut spans);
+                    spans
+                }
+                (None, _) => SpanList::new(),
             };
             if k == 0 || (acc.is_empty() && op == BoolOp::Union) {
                 replace_spare(spare, &mut acc, spans);
@@ -1444,10 +1466,11 @@ mod tests {
         assert_eq!(cover_past(&cutter(&[(1.0, 5.0)]), 2.0, 1.5, eps), 2.0);
     }
 
-    /// A random model: a boolean of one to eight leaves on a quarter grid
-    /// (so that faces coincide, or nearly: some are nudged by ulps or by
-    /// about the tolerance), some of which are booleans of leaves in turn.
-    fn random_leafy_model(rng: &mut crate::rng::Rng) -> Model {
+    /// A random model: a boolean of one to eight children, leaves on a
+    /// quarter grid (so that faces coincide, or nearly: some are nudged by
+    /// ulps or by about the tolerance) and booleans in turn, up to one level
+    /// higher than is folded.
+    fn random_small_tree(rng: &mut crate::rng::Rng) -> Model {
         use crate::error::SourcePos;
         use crate::model::{ModelNode, NodeKind, Primitive};
         fn grid(rng: &mut crate::rng::Rng) -> f64 {
@@ -1485,22 +1508,30 @@ mod tests {
             id
         }
         let mut m = Model::new("test");
-        m.root = Some(boolean(&mut m, rng, 1));
+        m.root = Some(boolean(&mut m, rng, MAX_FOLD_HEIGHT));
         m
     }
 
     #[test]
-    fn folding_leaves_finds_what_a_frame_does_bit_for_bit() {
+    fn folding_small_trees_finds_what_frames_do_bit_for_bit() {
         let mut rng = crate::rng::Rng(0x2545_F491_4F6C_DD1D);
-        let (mut scratch, mut folded, mut nonempty) = (Scratch::default(), 0, 0);
+        let (mut scratch, mut folded, mut nested, mut framed_bools, mut nonempty) =
+            (Scratch::default(), 0, 0, 0, 0);
         for _ in 0..6_000 {
-            let model = random_leafy_model(&mut rng);
+            let model = random_small_tree(&mut rng);
             let Ok(solid) = Solid::build(&model) else { continue };
             let mut framed = solid.clone();
-            for o in &mut framed.opening {
-                if *o == Opening::Leaves {
-                    *o = Opening::Frame;
-                    folded += 1;
+            for (o, n) in framed.opening.iter_mut().zip(&solid.nodes) {
+                let kids = &solid.children[n.first as usize..(n.first + n.count) as usize];
+                let has_bool = kids.iter().any(|&c| matches!(solid.nodes[c as usize].kind, Kind::Bool(_)));
+                match (*o, n.kind) {
+                    (Opening::Fold, _) => {
+                        *o = Opening::Frame;
+                        folded += 1;
+                        nested += usize::from(has_bool);
+                    }
+                    (Opening::Frame, Kind::Bool(_)) => framed_bools += 1,
+                    _ => {}
                 }
             }
             for k in 0..20 {
@@ -1531,7 +1562,10 @@ mod tests {
                 nonempty += usize::from(!want.is_empty());
             }
         }
-        assert!(folded > 3_000 && nonempty > 15_000, "{folded} folded nodes, {nonempty} rays inside");
+        assert!(
+            folded > 3_000 && nested > 500 && framed_bools > 100 && nonempty > 15_000,
+            "{folded} folded nodes ({nested} over booleans), {framed_bools} left to frames, {nonempty} rays inside"
+        );
     }
 
     #[test]
