@@ -912,6 +912,16 @@ impl Solid {
             };
             return (spans, f64::INFINITY);
         }
+        // Nor does a folded boolean.
+        if let Kind::Bool(op) = self.nodes[root as usize].kind
+            && self.opening[root as usize] == Opening::Fold
+        {
+            let mut spans = SpanList::new();
+            if let Some(window) = clip_root() {
+                self.fold(&self.nodes[root as usize], op, ray, window, eps, &mut scratch.spare, &mut spans);
+            }
+            return (spans, f64::INFINITY);
+        }
         scratch.stack.clear();
         scratch.cands.clear();
         scratch.bvh_work.clear();
@@ -960,15 +970,15 @@ impl Solid {
                 // folding pairwise would be quadratic in the children hit.
                 if !f.acc.spilled() && f.acc.len() + value.len() > INLINE_SPANS {
                     let mut room = take_spare(spare);
-                    room.append_unsorted(&f.acc);
+                    room.append_unsorted(f.acc.as_slice());
                     f.acc = room;
                 }
-                f.acc.append_unsorted(&value);
+                f.acc.append_unsorted(value.as_slice());
             } else if !value.is_empty() || op == BoolOp::Intersection {
                 // A lazy union keeps its spans merged, to see when its first
                 // end is settled (few children are visited before it is).
                 let mut out = take_spare(spare);
-                f.acc.combine_into(&value, op, eps, &mut out);
+                f.acc.combine_into(value.as_slice(), op, eps, &mut out);
                 replace_spare(spare, &mut f.acc, out);
             }
             f.next += 1;
@@ -1152,13 +1162,13 @@ impl Solid {
                 if op == BoolOp::Union {
                     if !acc.spilled() && acc.len() + spans.len() > INLINE_SPANS {
                         let mut room = take_spare(spare);
-                        room.append_unsorted(&acc);
+                        room.append_unsorted(acc.as_slice());
                         acc = room;
                     }
-                    acc.append_unsorted(&spans);
+                    acc.append_unsorted(spans.as_slice());
                 } else if !spans.is_empty() || op == BoolOp::Intersection {
                     let mut out = take_spare(spare);
-                    acc.combine_into(&spans, op, eps, &mut out);
+                    acc.combine_into(spans.as_slice(), op, eps, &mut out);
                     replace_spare(spare, &mut acc, out);
                 }
                 give_spare(spare, spans);

@@ -260,8 +260,8 @@ impl SpanList {
 
     /// Appends `other`'s spans without merging: the list is unsorted until
     /// [`SpanList::regularize`] runs (a union gathering its operands).
-    pub(crate) fn append_unsorted(&mut self, other: &Self) {
-        self.spans.extend_from_slice(&other.spans);
+    pub(crate) fn append_unsorted(&mut self, other: &[Span]) {
+        self.spans.extend_from_slice(other);
     }
 
     /// Sorts, merges and regularizes spans gathered by
@@ -306,24 +306,24 @@ impl SpanList {
     /// `self op other` written into `out` (emptied first, its buffer kept):
     /// [`SpanList::union`], [`SpanList::intersection`] or
     /// [`SpanList::difference`] without a new buffer.
-    pub(crate) fn combine_into(&self, other: &Self, op: crate::model::BoolOp, eps: f64, out: &mut Self) {
+    pub(crate) fn combine_into(&self, other: &[Span], op: crate::model::BoolOp, eps: f64, out: &mut Self) {
         use crate::model::BoolOp;
         out.clear();
         let copy = match op {
-            BoolOp::Union if other.is_empty() => Some(self),
+            BoolOp::Union if other.is_empty() => Some(self.as_slice()),
             BoolOp::Union if self.is_empty() => Some(other),
             BoolOp::Intersection if self.is_empty() || other.is_empty() => return,
-            BoolOp::Difference if self.is_empty() || other.is_empty() => Some(self),
+            BoolOp::Difference if self.is_empty() || other.is_empty() => Some(self.as_slice()),
             _ => None,
         };
         if let Some(list) = copy {
-            out.spans.extend_from_slice(&list.spans);
+            out.spans.extend_from_slice(list);
             return;
         }
         match op {
-            BoolOp::Union => combine(&self.spans, &other.spans, |a, b| a || b, false, eps, out),
-            BoolOp::Intersection => combine(&self.spans, &other.spans, |a, b| a && b, false, eps, out),
-            BoolOp::Difference => combine(&self.spans, &other.spans, |a, b| a && !b, true, eps, out),
+            BoolOp::Union => combine(&self.spans, other, |a, b| a || b, false, eps, out),
+            BoolOp::Intersection => combine(&self.spans, other, |a, b| a && b, false, eps, out),
+            BoolOp::Difference => combine(&self.spans, other, |a, b| a && !b, true, eps, out),
         }
     }
 
@@ -725,7 +725,7 @@ mod tests {
         // span keeps the outermost t.
         for (d0, d1) in [(0.0, 1e-13), (1e-13, 0.0)] {
             let mut u = list(&[(1.0 + d0, 2.0 + d1)], 3);
-            u.append_unsorted(&list(&[(1.0 + d1, 2.0 + d0)], 1));
+            u.append_unsorted(list(&[(1.0 + d1, 2.0 + d0)], 1).as_slice());
             u.regularize(1e-9);
             let s = u.as_slice();
             assert_eq!(s.len(), 1);

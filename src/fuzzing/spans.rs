@@ -92,11 +92,11 @@ impl Expr {
                     BoolOp::Difference => x.difference(&y, eps),
                 };
                 let mut again = SpanList::from_sorted([Span::new(hit(0.0), hit(1.0))], eps);
-                x.combine_into(&y, *o, eps, &mut again);
+                x.combine_into(y.as_slice(), *o, eps, &mut again);
                 assert_eq!(again, out, "combine_into differs from the operation for {self:?}");
                 if matches!(o, BoolOp::Union) {
                     let mut gathered = x.clone();
-                    gathered.append_unsorted(&y);
+                    gathered.append_unsorted(y.as_slice());
                     gathered.regularize(eps);
                     assert!(gathered.is_regular(eps), "regularize gave {gathered:?} for {self:?}");
                 }
