@@ -401,12 +401,15 @@ impl<'s> Tracer<'s> {
     /// The light reaching `p` along `dir` from light `light`, `dist` away:
     /// an any-hit query that stops at the first opaque blocker; transmitting
     /// blockers pass their `transmit` share (without bending the shadow
-    /// ray). `leaving` is an object the ray leaves from outside and cannot
-    /// meet again (a lone convex primitive).
+    /// ray). The ray starts `offset()` off the surface along its normal
+    /// `n` (asked only when some blocker is left to test). `leaving` is an
+    /// object the ray leaves from outside and cannot meet again (a lone
+    /// convex primitive).
     #[allow(clippy::too_many_arguments)]
     fn shadow(
         &self,
-        p: DVec3,
+        (p, n): (DVec3, DVec3),
+        offset: &mut impl FnMut() -> f64,
         dir: DVec3,
         dist: f64,
         light: usize,
@@ -420,11 +423,13 @@ impl<'s> Tracer<'s> {
         let mut blockers = (self.blockers[light].iter().enumerate())
             .filter(|&(k, b)| leaving != Some(k) && !(-dir.dot(b.axis) < b.min_cos))
             .peekable();
-        // Most shadow rays are done here, without the ray's three divisions.
+        // Most shadow rays are done here, without the ray's three divisions
+        // or its offset.
         if blockers.peek().is_none() {
             return 1.0;
         }
-        self.shadow_through(&Ray::from_unit(p, dir), dist, blockers, scratch)
+        let off = offset();
+        self.shadow_through(&Ray::from_unit(spawn(p, n, off), dir), dist - off, blockers, scratch)
     }
 
     /// The rest of [`Tracer::shadow`], for the blockers its cones leave:
@@ -526,8 +531,10 @@ impl<'s> Tracer<'s> {
         if self.shading == Shading::Headlight {
             return base * (0.15 + 0.85 * nf.dot(ray.dir).abs());
         }
-        let off = self.offset_at(sh.object, ray, p, nf);
-        let outside = spawn(p, nf, off);
+        // How far secondary rays start off the surface: found once, when
+        // the first is spawned.
+        let mut known = None;
+        let mut offset = || *known.get_or_insert_with(|| self.offset_at(sh.object, ray, p, nf));
         let opacity = 1.0 - mat.transmit;
         let mut color = scene.ambient * base * (mat.ambient * opacity);
         let mirror = reflect(ray.dir, nf);
@@ -547,7 +554,7 @@ impl<'s> Tracer<'s> {
                 continue;
             }
             let pass = if self.effects.shadows && light.shadows {
-                self.shadow(outside, l, dist - off, li, leaving, scratch, counts)
+                self.shadow((p, nf), &mut offset, l, dist, li, leaving, scratch, counts)
             } else {
                 1.0
             };
@@ -567,7 +574,7 @@ impl<'s> Tracer<'s> {
         {
             return color;
         }
-        self.secondary(color, ray, sh, nf, p, off, mirror, mat, depth, weight, scratch, counts)
+        self.secondary(color, ray, sh, nf, p, offset(), mirror, mat, depth, weight, scratch, counts)
     }
 
     /// `color` with the reflected and refracted light of [`Tracer::shade`]
