@@ -813,6 +813,7 @@ impl Band<'_, '_> {
         let ny = spp.div_ceil(nx);
         let mut counts = RayCounts::default();
         let mut candidates: Vec<u32> = Vec::with_capacity(self.rects.len());
+        let mut order: Vec<(f64, u32)> = Vec::with_capacity(self.rects.len());
         // A tile row's camera rays are made before any is traced: each is a
         // chain of divisions and a root (about 140 cycles end to end), and
         // made in one loop the chains overlap instead of stalling every pixel.
@@ -822,11 +823,21 @@ impl Band<'_, '_> {
             // One pixel of slack on every side covers rounding in the projection.
             let (fx0, fx1, fy0, fy1) =
                 (f64::from(x0) - 1.0, f64::from(x1) + 1.0, f64::from(y0) - 1.0, f64::from(y1) + 1.0);
-            candidates.clear();
-            candidates.extend((0..self.rects.len() as u32).filter(|&k| match self.rects[k as usize] {
-                None => true,
-                Some([a, b, c, d]) => a <= fx1 && b >= fx0 && c <= fy1 && d >= fy0,
+            // Nearest box first along the tile's middle ray: an object met
+            // in front of a larger one (a floor) spares the larger one's
+            // solve, which the nearer crossing then clips away.
+            let middle = self.camera.ray(f64::from(x0 + x1) / 2.0, f64::from(y0 + y1) / 2.0);
+            order.clear();
+            order.extend((0..self.rects.len() as u32).filter_map(|k| match self.rects[k as usize] {
+                Some([a, b, c, d]) if !(a <= fx1 && b >= fx0 && c <= fy1 && d >= fy0) => None,
+                _ => {
+                    let clip = self.tracer.bounds[k as usize].clip(&middle, 0.0, f64::INFINITY);
+                    Some((clip.map_or(f64::INFINITY, |w| w.0), k))
+                }
             }));
+            order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            candidates.clear();
+            candidates.extend(order.iter().map(|&(_, k)| k));
             for j in y0..y1 {
                 rays.clear();
                 for i in x0..x1 {
