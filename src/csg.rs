@@ -300,6 +300,14 @@ fn offset_above(x: f64) -> f32 {
 /// Unions with at least this many children get a BVH; below it, testing
 /// every child's box is as fast.
 const BVH_MIN_CHILDREN: usize = 6;
+/// First crossings open unions lazily (see [`Solid::first_crossing`]) only
+/// in solids with a union of more than this many children; others are
+/// classified whole over the window, which costs their few leaves less than
+/// the bookkeeping of how far an answer is exact. Measured in the whole
+/// render's instructions: bench1, whose largest union is its ring of 20
+/// spheres, takes 1.8 % fewer classified whole; a drilled union of 100
+/// spheres 25 % more (a value between the two, not tuned further).
+const LAZY_MIN_CHILDREN: usize = 32;
 /// Booleans at most this high above their leaves (and with no BVH below)
 /// are folded without frames: the recursion of [`Solid::fold`] is as deep.
 const MAX_FOLD_HEIGHT: u32 = 4;
@@ -321,6 +329,9 @@ pub struct Solid {
     /// The leaf, when the solid is one convex primitive: its first crossing
     /// is an end of its one span.
     lone_convex: Option<u32>,
+    /// Whether first crossings open unions lazily: some union has more
+    /// than [`LAZY_MIN_CHILDREN`] children.
+    lazy: bool,
     tol: Tolerance,
     model_depth: usize,
     tree_depth: usize,
@@ -441,8 +452,10 @@ enum Opening {
     /// as frames would fold them but without one (see [`Solid::fold`]).
     Fold,
     /// A union with many children: through the BVH over them, whose root
-    /// this is (its box is the node's `bounds`).
-    Bvh(BvhRef),
+    /// this is (its box is the node's `bounds`). When they are all leaves
+    /// (`leaves`), a classification of every span gathers those the BVH
+    /// finds without a frame.
+    Bvh { root: BvhRef, leaves: bool },
 }
 
 /// A node under construction: its children may still be spliced into its parent.
@@ -710,7 +723,9 @@ impl Solid {
             let kids = &children[n.first as usize..(n.first + n.count) as usize];
             if n.kind == Kind::Bool(BoolOp::Union) && n.count as usize >= BVH_MIN_CHILDREN {
                 let items: Vec<(u32, Aabb)> = kids.iter().map(|&c| (c, nodes[c as usize].bounds)).collect();
-                opening[i] = Opening::Bvh(build_bvh(items, n.bounds.center(), &mut bvh, &mut bvh_items));
+                let root = build_bvh(items, n.bounds.center(), &mut bvh, &mut bvh_items);
+                let leaves = kids.iter().all(|&c| matches!(nodes[c as usize].kind, Kind::Leaf(_)));
+                opening[i] = Opening::Bvh { root, leaves };
             }
         }
         // Children come after their parents: heights over the leaves are
@@ -732,6 +747,8 @@ impl Solid {
                 (opening[i], height[i]) = (Opening::Fold, h + 1);
             }
         }
+        let lazy =
+            nodes.iter().any(|n| n.kind == Kind::Bool(BoolOp::Union) && n.count as usize > LAZY_MIN_CHILDREN);
         let lone_convex = match nodes.first() {
             Some(&Node { kind: Kind::Leaf(l), .. }) if leaves[l as usize].prim.is_convex() => Some(l),
             _ => None,
@@ -739,6 +756,7 @@ impl Solid {
         Self {
             root: root.map(|_| 0),
             lone_convex,
+            lazy,
             nodes,
             children,
             bvh,
@@ -822,6 +840,8 @@ impl Solid {
     /// classifying the rest of the ray. Unions open their BVH near to far
     /// and stop once their first end is settled; when a boolean above them
     /// removes that end, the walk goes on from where the answer was exact.
+    /// (A solid with no union of more than [`LAZY_MIN_CHILDREN`] children
+    /// is classified whole over the window instead.)
     pub fn first_crossing(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> Option<(Hit, bool)> {
         let window = self.bounds().clip(ray, lo, hi)?;
         self.first_crossing_clipped(ray, lo, hi, window, scratch)
@@ -854,6 +874,27 @@ impl Solid {
         self.walk_first_crossing(ray, lo, hi, window, scratch)
     }
 
+    /// [`Solid::first_crossing`], opening every union that has a BVH lazily
+    /// whatever its size (of a solid with no union larger than
+    /// [`LAZY_MIN_CHILDREN`], which `first_crossing` classifies whole): for
+    /// tests, which hold the lazy walk to the full classification on small
+    /// trees too.
+    #[doc(hidden)]
+    #[must_use]
+    pub fn first_crossing_lazily(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        scratch: &mut Scratch,
+    ) -> Option<(Hit, bool)> {
+        let window = self.bounds().clip(ray, lo, hi)?;
+        if self.lone_convex.is_some() || self.bvh.is_empty() {
+            return self.first_crossing_clipped(ray, lo, hi, window, scratch);
+        }
+        self.lazy_first_crossing(ray, lo, hi, window, scratch)
+    }
+
     /// [`Solid::first_crossing_clipped`] by walking the tree.
     fn walk_first_crossing(
         &self,
@@ -863,12 +904,24 @@ impl Solid {
         window: (f64, f64),
         scratch: &mut Scratch,
     ) -> Option<(Hit, bool)> {
-        if self.bvh.is_empty() {
-            let (spans, _) = self.walk(ray, lo, hi, Some(window), Want::All, scratch);
-            let found = first_end_after(&spans, lo, lo);
-            give_spare(&mut scratch.spare, spans);
-            return found;
+        if self.lazy {
+            return self.lazy_first_crossing(ray, lo, hi, window, scratch);
         }
+        let (spans, _) = self.walk(ray, lo, hi, Some(window), Want::All, scratch);
+        let found = first_end_after(&spans, lo, lo);
+        give_spare(&mut scratch.spare, spans);
+        found
+    }
+
+    /// [`Solid::walk_first_crossing`] opening unions with a BVH lazily.
+    fn lazy_first_crossing(
+        &self,
+        ray: &Ray,
+        lo: f64,
+        hi: f64,
+        window: (f64, f64),
+        scratch: &mut Scratch,
+    ) -> Option<(Hit, bool)> {
         let (mut from, mut clipped) = (lo, Some(window));
         loop {
             let (spans, reach) = self.walk(ray, from, hi, clipped.take(), Want::First, scratch);
@@ -1073,14 +1126,21 @@ impl Solid {
                     return false;
                 }
                 let start = scratch.cands.len() as u32;
+                if want == Want::All
+                    && let Opening::Bvh { root, leaves: true } = opening
+                {
+                    self.bvh_candidates(id, root, ray, lo, hi, scratch);
+                    self.gather_leaves(start as usize, ray, (lo, hi), eps, scratch, value);
+                    return false;
+                }
                 let lazy = match opening {
-                    Opening::Bvh(root) if want == Want::First => {
+                    Opening::Bvh { root, .. } if want == Want::First => {
                         // Near to far: the root's box was clipped above.
                         let base = scratch.bvh_work.len() as u32;
                         scratch.bvh_work.push((root, lo));
                         Some(base)
                     }
-                    Opening::Bvh(root) => {
+                    Opening::Bvh { root, .. } => {
                         self.bvh_candidates(id, root, ray, lo, hi, scratch);
                         None
                     }
@@ -1183,6 +1243,43 @@ impl Solid {
         if op == BoolOp::Union {
             acc.regularize(eps);
         }
+        replace_spare(spare, value, acc);
+    }
+
+    /// The union of the leaves `scratch.cands[start..]` (which are taken
+    /// off it) over `(lo, hi)`, put in `value` (whose spans are spent): what
+    /// a frame of the walk would find, to the bit, without the frame.
+    #[inline(never)]
+    fn gather_leaves(
+        &self,
+        start: usize,
+        ray: &Ray,
+        (lo, hi): (f64, f64),
+        eps: f64,
+        scratch: &mut Scratch,
+        value: &mut SpanList,
+    ) {
+        let (cands, spare) = (&mut scratch.cands, &mut scratch.spare);
+        let mut acc = SpanList::new();
+        for &c in &cands[start..] {
+            let child = &self.nodes[c as usize];
+            let Kind::Leaf(l) = child.kind else { unreachable!("only leaves are gathered") };
+            let Some((a, b)) = child.bounds.clip(ray, lo, hi) else { continue };
+            let spans = self.leaves[l as usize].spans(l, ray, a, b, eps, spare);
+            if acc.is_empty() {
+                replace_spare(spare, &mut acc, spans);
+                continue;
+            }
+            if !acc.spilled() && acc.len() + spans.len() > INLINE_SPANS {
+                let mut room = take_spare(spare);
+                room.append_unsorted(acc.as_slice());
+                acc = room;
+            }
+            acc.append_unsorted(spans.as_slice());
+            give_spare(spare, spans);
+        }
+        cands.truncate(start);
+        acc.regularize(eps);
         replace_spare(spare, value, acc);
     }
 
@@ -1523,10 +1620,10 @@ mod tests {
     }
 
     #[test]
-    fn folding_small_trees_finds_what_frames_do_bit_for_bit() {
+    fn folding_and_gathering_find_what_frames_do_bit_for_bit() {
         let mut rng = crate::rng::Rng(0x2545_F491_4F6C_DD1D);
-        let (mut scratch, mut folded, mut nested, mut framed_bools, mut nonempty) =
-            (Scratch::default(), 0, 0, 0, 0);
+        let (mut scratch, mut folded, mut nested, mut gathered, mut framed_bools, mut nonempty) =
+            (Scratch::default(), 0, 0, 0, 0, 0);
         for _ in 0..6_000 {
             let model = random_small_tree(&mut rng);
             let Ok(solid) = Solid::build(&model) else { continue };
@@ -1539,6 +1636,10 @@ mod tests {
                         *o = Opening::Frame;
                         folded += 1;
                         nested += usize::from(has_bool);
+                    }
+                    (Opening::Bvh { root, leaves: true }, _) => {
+                        *o = Opening::Bvh { root, leaves: false };
+                        gathered += 1;
                     }
                     (Opening::Frame, Kind::Bool(_)) => framed_bools += 1,
                     _ => {}
@@ -1569,12 +1670,18 @@ mod tests {
                     framed.first_crossing(&ray, lo, hi, &mut scratch),
                     "{model:?} on {ray:?}"
                 );
+                assert_eq!(
+                    solid.first_crossing_lazily(&ray, lo, hi, &mut scratch),
+                    framed.first_crossing_lazily(&ray, lo, hi, &mut scratch),
+                    "{model:?} on {ray:?}"
+                );
                 nonempty += usize::from(!want.is_empty());
             }
         }
         assert!(
-            folded > 3_000 && nested > 500 && framed_bools > 100 && nonempty > 15_000,
-            "{folded} folded nodes ({nested} over booleans), {framed_bools} left to frames, {nonempty} rays inside"
+            folded > 3_000 && nested > 500 && gathered > 100 && framed_bools > 100 && nonempty > 15_000,
+            "{folded} folded nodes ({nested} over booleans), {gathered} unions gathered, {framed_bools} left \
+             to frames, {nonempty} rays inside"
         );
     }
 

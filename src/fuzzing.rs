@@ -496,22 +496,28 @@ pub fn check_first_crossing(
     if expected.is_some_and(|(h, _)| h.t < lo + margin) {
         return;
     }
-    let got = solid.first_crossing(ray, lo, hi, &mut Scratch::default());
-    match (expected, got) {
-        (Some((e, e_in)), Some((g, g_in))) if e.t <= hi - margin => assert!(
-            (e.t - g.t).abs() <= margin && e_in == g_in,
-            "first crossing in [{lo}, {hi}]: {g:?} (entering {g_in}), but the spans give {e:?} (entering {e_in}) {}",
-            ctx()
-        ),
-        (Some((e, _)), None) if e.t <= hi - margin => {
-            panic!("no first crossing in [{lo}, {hi}], but the spans give {e:?} {}", ctx())
+    // Both ways a first crossing is found: as the solid's size picks, and
+    // opening every union with a BVH lazily (which a small solid skips).
+    let mut scratch = Scratch::default();
+    let lazily = solid.first_crossing_lazily(ray, lo, hi, &mut scratch);
+    for (how, got) in [("", solid.first_crossing(ray, lo, hi, &mut scratch)), (" (lazily)", lazily)] {
+        match (expected, got) {
+            (Some((e, e_in)), Some((g, g_in))) if e.t <= hi - margin => assert!(
+                (e.t - g.t).abs() <= margin && e_in == g_in,
+                "first crossing{how} in [{lo}, {hi}]: {g:?} (entering {g_in}), but the spans give {e:?} \
+                 (entering {e_in}) {}",
+                ctx()
+            ),
+            (Some((e, _)), None) if e.t <= hi - margin => {
+                panic!("no first crossing{how} in [{lo}, {hi}], but the spans give {e:?} {}", ctx())
+            }
+            (None | Some(_), Some((g, _))) => assert!(
+                g.t >= expected.map_or(hi, |(e, _)| e.t.min(hi)) - margin,
+                "first crossing{how} {g:?} in [{lo}, {hi}], but the spans give {expected:?} {}",
+                ctx()
+            ),
+            _ => {}
         }
-        (None | Some(_), Some((g, _))) => assert!(
-            g.t >= expected.map_or(hi, |(e, _)| e.t.min(hi)) - margin,
-            "first crossing {g:?} in [{lo}, {hi}], but the spans give {expected:?} {}",
-            ctx()
-        ),
-        _ => {}
     }
 }
 
