@@ -840,7 +840,7 @@ impl Solid {
     /// classifying the rest of the ray. Unions open their BVH near to far
     /// and stop once their first end is settled; when a boolean above them
     /// removes that end, the walk goes on from where the answer was exact.
-    /// (A solid with no union of more than [`LAZY_MIN_CHILDREN`] children
+    /// (A solid with no union of more than 32 children, `LAZY_MIN_CHILDREN`,
     /// is classified whole over the window instead.)
     pub fn first_crossing(&self, ray: &Ray, lo: f64, hi: f64, scratch: &mut Scratch) -> Option<(Hit, bool)> {
         let window = self.bounds().clip(ray, lo, hi)?;
