@@ -305,7 +305,7 @@ const BVH_MIN_CHILDREN: usize = 6;
 /// classified whole over the window, which costs their few leaves less than
 /// the bookkeeping of how far an answer is exact. Measured in the whole
 /// render's instructions: bench1, whose largest union is its ring of 20
-/// spheres, takes 1.8 % fewer classified whole; a drilled union of 100
+/// spheres, takes 1.4 % fewer classified whole; a drilled union of 100
 /// spheres 25 % more (a value between the two, not tuned further).
 const LAZY_MIN_CHILDREN: usize = 32;
 /// Booleans at most this high above their leaves (and with no BVH below)
