@@ -393,6 +393,19 @@ fn replace_spare(spare: &mut Vec<SpanList>, slot: &mut SpanList, new: SpanList) 
     }
 }
 
+/// Appends `spans` to a union's gathered `acc` (unsorted until it is
+/// regularized), first moving `acc` into a buffer from the pool when the
+/// two outgrow its inline room.
+#[inline]
+fn gather(spare: &mut Vec<SpanList>, acc: &mut SpanList, spans: &[Span]) {
+    if !acc.spilled() && acc.len() + spans.len() > INLINE_SPANS {
+        let mut room = take_spare(spare);
+        room.append_unsorted(acc.as_slice());
+        *acc = room;
+    }
+    acc.append_unsorted(spans);
+}
+
 /// Moves the spans of `from` into `to`, whose own are spent, leaving `from`
 /// spent: an inline `to` is overwritten (one copy, cheaper than swapping
 /// the lists), a spilled one is swapped with `from`, so that its buffer is
@@ -1021,12 +1034,7 @@ impl Solid {
             } else if op == BoolOp::Union && f.lazy.is_none() {
                 // Gathered unsorted and merged once when the union completes:
                 // folding pairwise would be quadratic in the children hit.
-                if !f.acc.spilled() && f.acc.len() + value.len() > INLINE_SPANS {
-                    let mut room = take_spare(spare);
-                    room.append_unsorted(f.acc.as_slice());
-                    f.acc = room;
-                }
-                f.acc.append_unsorted(value.as_slice());
+                gather(spare, &mut f.acc, value.as_slice());
             } else if !value.is_empty() || op == BoolOp::Intersection {
                 // A lazy union keeps its spans merged, to see when its first
                 // end is settled (few children are visited before it is).
@@ -1220,12 +1228,7 @@ impl Solid {
                 replace_spare(spare, &mut acc, spans);
             } else {
                 if op == BoolOp::Union {
-                    if !acc.spilled() && acc.len() + spans.len() > INLINE_SPANS {
-                        let mut room = take_spare(spare);
-                        room.append_unsorted(acc.as_slice());
-                        acc = room;
-                    }
-                    acc.append_unsorted(spans.as_slice());
+                    gather(spare, &mut acc, spans.as_slice());
                 } else if !spans.is_empty() || op == BoolOp::Intersection {
                     let mut out = take_spare(spare);
                     acc.combine_into(spans.as_slice(), op, eps, &mut out);
@@ -1270,12 +1273,7 @@ impl Solid {
                 replace_spare(spare, &mut acc, spans);
                 continue;
             }
-            if !acc.spilled() && acc.len() + spans.len() > INLINE_SPANS {
-                let mut room = take_spare(spare);
-                room.append_unsorted(acc.as_slice());
-                acc = room;
-            }
-            acc.append_unsorted(spans.as_slice());
+            gather(spare, &mut acc, spans.as_slice());
             give_spare(spare, spans);
         }
         cands.truncate(start);
