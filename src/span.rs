@@ -524,11 +524,13 @@ fn combine_apart(
             j += 1;
         }
         // Inside a span once its entry is taken and until its exit is.
-        match (op(i == 1, j == 1), start.take()) {
+        match (op(i == 1, j == 1), start) {
             (true, None) => start = Some(hit),
-            (true, Some(s)) => start = Some(s),
-            (false, Some(s)) => out.push_raw(Span::new(s, hit), eps),
-            (false, None) => {}
+            (false, Some(s)) => {
+                out.push_raw(Span::new(s, hit), eps);
+                start = None;
+            }
+            _ => {}
         }
     }
     out.drop_short(eps);
