@@ -11,8 +11,11 @@ const FACES: [(Part, Part); 3] =
 /// The interval where `o + t d` is inside the box (the slab method), with
 /// the faces crossed. A ray in the plane of a face counts as inside the
 /// closed box along it (within the ray's noise, see [`clip_slab`]).
+// Always inlined: called, its vectors are passed through memory, stored in
+// halves and read back whole, and the failed store forwarding stalled every
+// box solve (the hottest instruction of the ground's pixels).
 #[must_use]
-#[inline]
+#[inline(always)]
 pub fn span(min: DVec3, max: DVec3, o: DVec3, d: DVec3, prec: Precision) -> Option<LocalSpan> {
     if d.abs().min_element() <= prec.parallel {
         // Along a face plane: slab by slab, as the other primitives' caps.
