@@ -341,24 +341,34 @@ impl<'s> Tracer<'s> {
         scratch: &mut Scratch,
         counts: &mut RayCounts,
     ) -> (DVec3, Option<FirstHit>) {
-        self.camera_ray_among(ray, 0..self.scene.objects.len() as u32, scratch, counts)
+        let mut first = None;
+        let color =
+            self.camera_ray_among(ray, 0..self.scene.objects.len() as u32, Some(&mut first), scratch, counts);
+        (color, first)
     }
 
-    /// As [`Tracer::camera_ray`], where only `candidates` can be hit.
+    /// As [`Tracer::camera_ray`], where only `candidates` can be hit; what
+    /// the ray hit first is written to `first` when it is given. (Returned
+    /// in a tuple, the colour and the hit went through memory in pieces and
+    /// were read back whole, and the failed store forwarding stalled every
+    /// pixel.)
     fn camera_ray_among(
         &self,
         ray: &Ray,
         candidates: impl Iterator<Item = u32>,
+        first: Option<&mut Option<FirstHit>>,
         scratch: &mut Scratch,
         counts: &mut RayCounts,
-    ) -> (DVec3, Option<FirstHit>) {
+    ) -> DVec3 {
         counts.camera += 1;
         match self.nearest_among(ray, candidates, scratch) {
-            None => (self.scene.background, None),
+            None => self.scene.background,
             Some(sh) => {
                 let n = self.scene.objects[sh.object].solid.normal(ray, &sh.hit);
-                let color = self.shade(ray, &sh, n, 0, 1.0, scratch, counts);
-                (color, Some(FirstHit { distance: sh.hit.t, normal: n }))
+                if let Some(f) = first {
+                    *f = Some(FirstHit { distance: sh.hit.t, normal: n });
+                }
+                self.shade(ray, &sh, n, 0, 1.0, scratch, counts)
             }
         }
     }
@@ -495,8 +505,11 @@ impl<'s> Tracer<'s> {
     }
 
     /// The colour leaving a surface crossing towards the ray's origin; `n`
-    /// is the solid's outward normal there.
+    /// is the solid's outward normal there. Always inlined into its two
+    /// callers: called, `n` went through memory in pieces and was read back
+    /// whole, and the failed store forwarding stalled every shaded point.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn shade(
         &self,
         ray: &Ray,
@@ -854,25 +867,20 @@ impl Band<'_, '_> {
                 }
                 let mut row = rays.iter();
                 for i in x0..x1 {
+                    let at = (j - y0) as usize * w as usize + i as usize;
                     let mut sum = DVec3::ZERO;
-                    let mut hit0 = None;
                     for (k, ray) in (0..spp).zip(row.by_ref()) {
-                        let (c, hit) = self.tracer.camera_ray_among(
+                        // The first sample's first hit, when it is kept.
+                        let seen = first.as_deref_mut().filter(|_| k == 0).map(|f| &mut f[at]);
+                        sum += self.tracer.camera_ray_among(
                             ray,
                             candidates.iter().copied(),
+                            seen,
                             scratch,
                             &mut counts,
                         );
-                        sum += c;
-                        if k == 0 {
-                            hit0 = hit;
-                        }
                     }
-                    let at = (j - y0) as usize * w as usize + i as usize;
                     color[at] = sum / f64::from(spp);
-                    if let Some(f) = first.as_deref_mut() {
-                        f[at] = hit0;
-                    }
                 }
             }
             (self.progress)(1);
