@@ -22,9 +22,10 @@ pub fn span(min: DVec3, max: DVec3, o: DVec3, d: DVec3, prec: Precision) -> Opti
         return span_by_slabs(min, max, o, d, prec);
     }
     // No axis parallel: the three slabs at once, with `span_by_slabs`'s
-    // results to the bit (the same quotients, and on a tie the earlier axis
-    // names the face, as its strict comparisons do).
-    let (ta, tb) = ((min - o) / d, (max - o) / d);
+    // results to the bit (the same products with the reciprocal, and on a
+    // tie the earlier axis names the face, as its strict comparisons do).
+    let inv = d.recip();
+    let (ta, tb) = ((min - o) * inv, (max - o) * inv);
     let pos = d.cmpgt(DVec3::ZERO);
     let (near, far) = (DVec3::select(pos, ta, tb), DVec3::select(pos, tb, ta));
     let (mut s, mut i0, mut i1) = (LocalSpan { t0: near.x, p0: Part::NegX, t1: far.x, p1: Part::NegX }, 0, 0);

@@ -74,8 +74,11 @@ pub(crate) fn clip_slab(
     if d.abs() <= prec.parallel {
         return (lo - prec.noise <= o && o <= hi + prec.noise).then_some(s);
     }
-    let ta = (lo - o) / d;
-    let tb = (hi - o) / d;
+    // By the reciprocal: one division, not two (within an ulp of the
+    // quotients, far below `noise`).
+    let inv = 1.0 / d;
+    let ta = (lo - o) * inv;
+    let tb = (hi - o) * inv;
     let (tn, pn, tf, pf) = if d > 0.0 { (ta, lo_part, tb, hi_part) } else { (tb, hi_part, ta, lo_part) };
     if tn > s.t0 {
         s.t0 = tn;
