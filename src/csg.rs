@@ -131,7 +131,12 @@ impl Leaf {
         let parallel =
             if self.prim.reads_parallel() { noise * d.length() / (o.length() + self.size) } else { 0.0 };
         let prec = Precision { noise, parallel };
-        let tc = (self.center - o).dot(d) / d.length_squared();
+        // A moved leaf sees the world ray's unit direction, whose squared
+        // length is 1 to rounding: no division. (Any origin near the nearest
+        // point serves as well; `tc` is added back to the span exactly as
+        // it was taken off.)
+        let along = (self.center - o).dot(d);
+        let tc = if self.moved_only { along } else { along / d.length_squared() };
         (o + d * tc, d, tc, prec)
     }
 
