@@ -13,6 +13,18 @@ use raycsg::cli::{Cli, run};
 static ALLOCATOR: Counting = Counting;
 
 fn main() -> ExitCode {
+    if !cpu::has_build_features() {
+        // Plain writes of a constant: nothing here may use the features
+        // being checked for.
+        let _ = std::io::stderr().write_all(cpu::MISSING.as_bytes());
+        return ExitCode::from(1);
+    }
+    run_command()
+}
+
+/// The command, once the processor is known to run this build.
+#[inline(never)]
+fn run_command() -> ExitCode {
     mark_installed();
     let cli = Cli::parse();
     let stdout = std::io::stdout();
@@ -30,5 +42,44 @@ fn main() -> ExitCode {
             eprintln!("error: cannot write <stdout>: {e}");
             ExitCode::from(1)
         }
+    }
+}
+
+/// The processor check for builds that target x86-64-v3 (see
+/// `.cargo/config.toml`): run before anything else, so that an older
+/// processor gets an error naming the fix instead of an illegal
+/// instruction.
+mod cpu {
+    /// What a processor without the build's features is told.
+    pub const MISSING: &str = "error: this build of raycsg needs an x86-64-v3 processor (AVX2, FMA, BMI1, BMI2, \
+        F16C, LZCNT, MOVBE: Intel Haswell, AMD Excavator or later), and this one lacks some of them; \
+        build it for this machine with RUSTFLAGS=\"-C target-cpu=native\" cargo build --release\n";
+
+    /// Whether the processor (and the operating system, for the AVX
+    /// registers) has every feature the build was compiled for.
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[inline(never)]
+    pub fn has_build_features() -> bool {
+        use std::arch::x86_64::{__cpuid, __cpuid_count, _xgetbv};
+        let bit = |reg: u32, k: u32| reg >> k & 1 == 1;
+        // Leaves past the largest the processor reports are not read.
+        let (max, ext) = (__cpuid(0).eax, __cpuid(0x8000_0000).eax);
+        if max < 7 || ext < 0x8000_0001 {
+            return false;
+        }
+        let (l1, l7, e1) = (__cpuid(1), __cpuid_count(7, 0), __cpuid(0x8000_0001));
+        // FMA, MOVBE, OSXSAVE, AVX, F16C; BMI1, AVX2, BMI2; LZCNT.
+        let cpu = [12, 22, 27, 28, 29].iter().all(|&k| bit(l1.ecx, k))
+            && [3, 5, 8].iter().all(|&k| bit(l7.ebx, k))
+            && bit(e1.ecx, 5);
+        // SAFETY: XGETBV exists when OSXSAVE is set, checked above; the
+        // operating system must save the SSE and AVX registers.
+        cpu && unsafe { _xgetbv(0) } & 0b110 == 0b110
+    }
+
+    /// Builds for other targets assume nothing past their baseline.
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    pub fn has_build_features() -> bool {
+        true
     }
 }
