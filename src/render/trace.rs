@@ -414,8 +414,11 @@ impl<'s> Tracer<'s> {
     /// ray). The ray starts `offset()` off the surface along its normal
     /// `n` (asked only when some blocker is left to test). `leaving` is an
     /// object the ray leaves from outside and cannot meet again (a lone
-    /// convex primitive).
+    /// convex primitive). Always inlined into shading: called, the point
+    /// and normal went through memory in pieces and were read back whole
+    /// (a failed store forwarding per light).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn shadow(
         &self,
         (p, n): (DVec3, DVec3),
