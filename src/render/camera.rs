@@ -179,15 +179,15 @@ impl Camera {
     /// finite), as [`Ray::new`] does.
     pub fn ray(&self, x: f64, y: f64) -> Ray {
         let d = self.corner + self.dx * x + self.dy * y;
-        // The normalization of `Ray::new`, step for step (scaled first, so
-        // the directions are the same to the bit), without its `Option`:
-        // scaled, `d` has a component of ±1 and no larger one, so its length
-        // is in [1, √3] and nothing past the scale can fail.
-        let scale = d.abs().max_element();
+        // Not scaled first, as `Ray::new` does (three divisions a ray): `d`
+        // is the unit view direction plus offsets in the image plane, so
+        // its length is at least 1 and far from overflowing for any field
+        // of view below 180°.
+        let length = d.length();
         assert!(
-            self.eye.is_finite() && scale.is_finite() && scale > 0.0,
+            self.eye.is_finite() && length.is_finite() && length > 0.0,
             "ray needs a finite origin and a finite non-zero direction"
         );
-        Ray::from_unit(self.eye, (d / scale).normalize())
+        Ray::from_unit(self.eye, d * (1.0 / length))
     }
 }
