@@ -61,25 +61,63 @@ mod cpu {
     #[inline(never)]
     pub fn has_build_features() -> bool {
         use std::arch::x86_64::{__cpuid, __cpuid_count, _xgetbv};
-        let bit = |reg: u32, k: u32| reg >> k & 1 == 1;
         // Leaves past the largest the processor reports are not read.
         let (max, ext) = (__cpuid(0).eax, __cpuid(0x8000_0000).eax);
         if max < 7 || ext < 0x8000_0001 {
             return false;
         }
         let (l1, l7, e1) = (__cpuid(1), __cpuid_count(7, 0), __cpuid(0x8000_0001));
-        // FMA, MOVBE, OSXSAVE, AVX, F16C; BMI1, AVX2, BMI2; LZCNT.
-        let cpu = [12, 22, 27, 28, 29].iter().all(|&k| bit(l1.ecx, k))
-            && [3, 5, 8].iter().all(|&k| bit(l7.ebx, k))
-            && bit(e1.ecx, 5);
-        // SAFETY: XGETBV exists when OSXSAVE is set, checked above; the
-        // operating system must save the SSE and AVX registers.
-        cpu && unsafe { _xgetbv(0) } & 0b110 == 0b110
+        // SAFETY: XGETBV exists when OSXSAVE is set, which is checked first.
+        let xcr0 = || unsafe { _xgetbv(0) };
+        v3_features(l1.ecx, l7.ebx, e1.ecx, xcr0)
+    }
+
+    /// Whether CPUID's leaf 1 ECX, leaf 7 EBX and leaf 0x8000_0001 ECX
+    /// report x86-64-v3's features beyond x86-64-v2 (FMA, MOVBE, OSXSAVE,
+    /// AVX, F16C; BMI1, AVX2, BMI2; LZCNT), and XCR0 (read only then) that
+    /// the operating system saves the SSE and AVX registers.
+    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), allow(dead_code))]
+    pub fn v3_features(l1_ecx: u32, l7_ebx: u32, e1_ecx: u32, xcr0: impl FnOnce() -> u64) -> bool {
+        let bit = |reg: u32, k: u32| reg >> k & 1 == 1;
+        let cpu = [12, 22, 27, 28, 29].iter().all(|&k| bit(l1_ecx, k))
+            && [3, 5, 8].iter().all(|&k| bit(l7_ebx, k))
+            && bit(e1_ecx, 5);
+        cpu && xcr0() & 0b110 == 0b110
     }
 
     /// Builds for other targets assume nothing past their baseline.
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
     pub fn has_build_features() -> bool {
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cpu::v3_features;
+
+    #[test]
+    fn the_processor_check_wants_every_v3_feature() {
+        // A Haswell's CPUID bits, then each feature taken away in turn.
+        let (l1, l7, e1) = (0x7ffa_fbff_u32, 0x0000_27ab_u32, 0x0000_0121_u32);
+        assert!(v3_features(l1, l7, e1, || 0b111));
+        for k in [12, 22, 27, 28, 29] {
+            assert!(!v3_features(l1 & !(1 << k), l7, e1, || 0b111), "leaf 1 bit {k}");
+        }
+        for k in [3, 5, 8] {
+            assert!(!v3_features(l1, l7 & !(1 << k), e1, || 0b111), "leaf 7 bit {k}");
+        }
+        assert!(!v3_features(l1, l7, e1 & !(1 << 5), || 0b111), "LZCNT");
+        // The operating system must save the AVX registers.
+        assert!(!v3_features(l1, l7, e1, || 0b011));
+        // Without OSXSAVE, XCR0 is never read (XGETBV would fault).
+        assert!(!v3_features(l1 & !(1 << 27), l7, e1, || panic!("XCR0 read")));
+    }
+
+    /// This build runs here, so the check must pass on this processor.
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    #[test]
+    fn the_processor_running_the_tests_passes_the_check() {
+        assert!(super::cpu::has_build_features());
     }
 }
