@@ -236,9 +236,20 @@ pub struct CompareArgs {
     /// Circular segments of the mesh approach's curved primitives.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(3..=4096))]
     pub segments: u32,
+    /// Seconds both renderers run at once, at 1 thread, after each scene's
+    /// rounds (default 20; --quick: 2); 0 skips it.
+    #[arg(long, value_parser = seconds_or_zero)]
+    pub side_by_side: Option<f64>,
     /// Copy each scene's files and last images into this directory.
     #[arg(long)]
     pub keep: Option<PathBuf>,
+}
+
+fn seconds_or_zero(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if (0.0..=1e6).contains(&v) => Ok(v),
+        _ => Err(format!("expected seconds from 0 to 1e6, found '{s}'")),
+    }
 }
 
 fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
@@ -700,6 +711,11 @@ fn compare_options(a: CompareArgs) -> bench::compare::Options {
         segments: a.segments,
         volume_rel_tol: if q { 1e-3 } else { 1e-4 },
         volume_grid: if q { 512 } else { 2048 },
+        side_by_side: std::time::Duration::from_secs_f64(a.side_by_side.unwrap_or(if q {
+            2.0
+        } else {
+            20.0
+        })),
         keep: a.keep,
         command,
     }

@@ -749,10 +749,11 @@ fn out_of_range_scales_and_tolerances() {
 }
 
 /// `bench compare --quick`: every scene gives a row of the render table,
-/// the sphere unions a row of time per ray, bench1 and the small unions a
-/// row of the mesh table; without POV-Ray or the Python libraries those
-/// parts say they were skipped, and the rest still runs. Nothing is left in
-/// the working directory.
+/// with POV-Ray a row of the side-by-side table, the sphere unions a row of
+/// time per ray, bench1 and the small unions a row of the mesh table;
+/// without POV-Ray or the Python libraries those parts say they were
+/// skipped, and the rest still runs. Nothing is left in the working
+/// directory.
 #[test]
 fn bench_compare_quick_renders_every_scene() {
     let dir = Dir::new("compare");
@@ -777,17 +778,25 @@ fn bench_compare_quick_renders_every_scene() {
         let n = out.lines().filter(|l| l.starts_with(&format!("{name} "))).count();
         assert_eq!(n, rows, "{name}: {rows} rows expected in\n{out}");
     };
-    // The render table and the table of time per ray; the mesh table for
-    // bench1 and up to 100 spheres.
-    let mesh = usize::from(has_mesh);
-    row("bench1", 1 + mesh);
-    row("spheres-10", 2 + mesh);
-    row("spheres-100", 2 + mesh);
-    row("spheres-1000", 2);
-    row("glass-and-mirror", 1);
+    // The render table, with POV-Ray the side-by-side table, and the table
+    // of time per ray; the mesh table for bench1 and up to 100 spheres.
+    let (mesh, pov) = (usize::from(has_mesh), usize::from(has_pov));
+    row("bench1", 1 + pov + mesh);
+    row("spheres-10", 2 + pov + mesh);
+    row("spheres-100", 2 + pov + mesh);
+    row("spheres-1000", 2 + pov);
+    row("glass-and-mirror", 1 + pov);
     if has_pov {
         assert!(!out.contains("skipped: POV-Ray"), "{out}");
-        says(&out, &["bench1 at 1 thread(s), POV-Ray trace / raycsg trace >= 3: "]);
+        says(
+            &out,
+            &[
+                "side by side at 1 thread: both renderers at once, each back to back for 2 s",
+                "scene             raycsg runs  raycsg trace s  POV runs  POV trace s  POV/raycsg",
+                "bench1 at 1 thread(s), POV-Ray trace / raycsg trace >= 3: ",
+                "bench1 at 1 thread, side by side, POV-Ray trace / raycsg trace >= 3: ",
+            ],
+        );
     } else {
         says(&out, &["skipped: POV-Ray, every scene: povray does not run", "apt-get install povray"]);
         eprintln!(
@@ -826,4 +835,6 @@ fn bench_compare_quick_renders_every_scene() {
     fails_with(&dir, 2, &["bench", "compare", "--threads", "1,x"], "");
     let (_, stderr) = fails_with(&dir, 2, &["bench", "compare", "--pov-cap", "0"], "");
     says(&stderr, &["expected seconds above 0"]);
+    let (_, stderr) = fails_with(&dir, 2, &["bench", "compare", "--side-by-side=-1"], "");
+    says(&stderr, &["expected seconds from 0 to 1e6, found '-1'"]);
 }

@@ -11,6 +11,13 @@
 //! renderer runs once, on a tiny image, before a scene's rounds, so that
 //! both start warm.
 //!
+//! At one thread, each scene is then also measured side by side: both
+//! renderers run at once, each back to back, for a set time, one process
+//! each on the machine's two cores. The alternated rounds see the machine's
+//! speed swing between runs (by up to 2× here, in spells of a few seconds)
+//! and a swing that falls on one renderer's runs decides their ratio; side
+//! by side, both run through the same spells.
+//!
 //! The scenes are written to a temporary directory, removed afterwards:
 //! raycsg renders the RON file written there, POV-Ray its POV file
 //! (`csg-scenes/bench1.pov` for bench1, `export-pov` of the RON file for
@@ -66,6 +73,8 @@ pub struct Options {
     pub volume_rel_tol: f64,
     /// The sphere unions' volume comes from a grid of this many rays a side instead.
     pub volume_grid: u32,
+    /// How long both renderers run side by side at one thread (zero: not at all).
+    pub side_by_side: Duration,
     /// A directory to copy the scenes and the last images into.
     pub keep: Option<PathBuf>,
     /// The command line, for the header.
@@ -79,6 +88,13 @@ struct Row {
     threads: usize,
     raycsg: Vec<Timing>,
     pov: Pov,
+}
+
+/// One scene at one thread, both renderers at once: the runs of each.
+struct SideRow {
+    scene: SceneName,
+    raycsg: Vec<Timing>,
+    pov: Vec<Timing>,
 }
 
 /// What POV-Ray gave at one scene and thread count.
@@ -178,7 +194,9 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
     let (w, h) = (opts.width, opts.height);
     let mut rows = Vec::new();
     let mut mesh_rows = Vec::new();
+    let mut side_rows = Vec::new();
     let mut notes = String::new();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     for &name in &opts.scenes {
         let scene = scenes::prepare(name, &dir.0, w, h)?;
         let _ =
@@ -187,6 +205,15 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
         warm_up(&exe, &scene, &dir.0, pov, opts)?;
         for &threads in &opts.threads {
             rows.push(measure(&exe, &scene, &dir.0, threads, pov, opts)?);
+        }
+        if pov && !opts.side_by_side.is_zero() {
+            let one = rows.iter().rev().take(opts.threads.len()).find(|r| r.threads == 1);
+            match side_by_side_blocker(one, cores) {
+                Some(why) => {
+                    let _ = writeln!(notes, "{name}: not measured side by side: {why}");
+                }
+                None => side_rows.push(side_by_side(&exe, &scene, &dir.0, opts)?),
+            }
         }
         if let Some(keep) = &opts.keep {
             keep_files(&dir.0, keep, name)?;
@@ -208,11 +235,14 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
 
     pr(out, &format!("\n{notes}"))?;
     pr(out, &render_table(&rows, opts))?;
+    if !side_rows.is_empty() {
+        pr(out, &side_table(&side_rows, opts))?;
+    }
     pr(out, &per_ray_table(&rows, opts))?;
     if !mesh_rows.is_empty() {
         pr(out, &mesh_table(&mesh_rows, opts))?;
     }
-    pr(out, &targets(&rows, &mesh_rows))?;
+    pr(out, &targets(&rows, &side_rows, &mesh_rows))?;
     pr(out, &format!("\nwhole run: {:.0} s\n", start.elapsed().as_secs_f64()))
 }
 
@@ -364,6 +394,65 @@ fn measure(
     }
     let pov = if pov { Pov::Runs(pov_runs, over_cap) } else { Pov::Skipped };
     Ok(Row { scene: scene.name, primitives: scene.primitives, threads, raycsg, pov })
+}
+
+/// Why a scene is not measured side by side after its rounds (`one` is
+/// its row at 1 thread), if it is not.
+fn side_by_side_blocker(one: Option<&Row>, cores: usize) -> Option<String> {
+    if cores < 2 {
+        return Some(format!("{cores} core(s); it takes two"));
+    }
+    let Some(one) = one else { return Some("no rounds at 1 thread".to_owned()) };
+    match &one.pov {
+        Pov::Runs(_, true) => Some("POV-Ray ran past --pov-cap".to_owned()),
+        Pov::Runs(v, false) if v.len() < one.raycsg.len() => Some("POV-Ray ran past --pov-slow".to_owned()),
+        Pov::Skipped => Some("POV-Ray did not run".to_owned()),
+        Pov::Runs(..) => None,
+    }
+}
+
+/// Both renderers at one thread and at once, each running back to back:
+/// POV-Ray until `opts.side_by_side` has passed, raycsg as long as POV-Ray
+/// runs. A raycsg run still going when POV-Ray's last one ends (so partly
+/// alone) is left out.
+fn side_by_side(exe: &Path, scene: &Prepared, dir: &Path, opts: &Options) -> Result<SideRow> {
+    progress(&format!("{}, 1 thread, side by side for {:.0} s", scene.name, opts.side_by_side.as_secs_f64()));
+    let size = (opts.width, opts.height);
+    let deadline = Instant::now() + opts.side_by_side;
+    let pov_done = std::sync::atomic::AtomicBool::new(false);
+    let done = || pov_done.load(std::sync::atomic::Ordering::Acquire);
+    let (raycsg, pov) = std::thread::scope(|s| {
+        let pov = s.spawn(|| {
+            let mut runs = Vec::new();
+            let result = loop {
+                if !runs.is_empty() && Instant::now() >= deadline {
+                    break Ok(runs);
+                }
+                match run_pov(scene, dir, 1, size, opts.pov_cap) {
+                    Ok(Some(t)) => runs.push(t),
+                    Ok(None) => break Ok(runs),
+                    Err(e) => break Err(e),
+                }
+            };
+            pov_done.store(true, std::sync::atomic::Ordering::Release);
+            result
+        });
+        let mut runs = Vec::new();
+        let raycsg = loop {
+            if done() {
+                break Ok(runs);
+            }
+            match run_raycsg(exe, scene, dir, 1, size) {
+                Ok(_) if done() => break Ok(runs),
+                Ok(t) => runs.push(t),
+                Err(e) => break Err(e),
+            }
+        };
+        (raycsg, pov.join())
+    });
+    let pov =
+        pov.map_err(|_| Error::Usage("the side-by-side POV-Ray runs stopped unexpectedly".into()))??;
+    Ok(SideRow { scene: scene.name, raycsg: raycsg?, pov })
 }
 
 fn keep_files(dir: &Path, keep: &Path, name: SceneName) -> Result<()> {
@@ -524,6 +613,32 @@ fn render_table(rows: &[Row], opts: &Options) -> String {
          Mray/s camera rays ({}x{}) per trace second; runs: raycsg/POV-Ray\n{}",
         opts.width,
         opts.height,
+        table(&head, &cells)
+    )
+}
+
+fn side_table(rows: &[SideRow], opts: &Options) -> String {
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let trace = |v: &[Timing]| median(v.iter().map(|t| t.trace).collect());
+            let (rc, pov) = (trace(&r.raycsg), trace(&r.pov));
+            let or = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), secs);
+            vec![
+                r.scene.to_string(),
+                r.raycsg.len().to_string(),
+                or(rc),
+                r.pov.len().to_string(),
+                or(pov),
+                rc.zip(pov).map_or_else(|| "-".to_owned(), |(a, p)| ratio(p, a)),
+            ]
+        })
+        .collect();
+    let head = ["scene", "raycsg runs", "raycsg trace s", "POV runs", "POV trace s", "POV/raycsg"];
+    format!(
+        "\nside by side at 1 thread: both renderers at once, each back to back for {:.0} s, one process on \
+         each core; medians of the trace seconds (a raycsg run that outlasts POV-Ray's last is left out)\n{}",
+        opts.side_by_side.as_secs_f64(),
         table(&head, &cells)
     )
 }
@@ -703,7 +818,7 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
 }
 
 /// The targets, each with what this run measured.
-fn targets(rows: &[Row], mesh_rows: &[MeshRow]) -> String {
+fn targets(rows: &[Row], side_rows: &[SideRow], mesh_rows: &[MeshRow]) -> String {
     let mut s = String::from("\ntargets:\n");
     for r in rows.iter().filter(|r| r.scene == SceneName::Bench1) {
         let rc = medians(&r.raycsg).expect("at least one round");
@@ -717,6 +832,16 @@ fn targets(rows: &[Row], mesh_rows: &[MeshRow]) -> String {
             r.threads,
             got.as_deref().unwrap_or("not measured (no POV-Ray)")
         );
+    }
+    for r in side_rows.iter().filter(|r| r.scene == SceneName::Bench1) {
+        let trace = |v: &[Timing]| median(v.iter().map(|t| t.trace).collect());
+        if let (Some(rc), Some(pov)) = (trace(&r.raycsg), trace(&r.pov)) {
+            let _ = writeln!(
+                s,
+                "  bench1 at 1 thread, side by side, POV-Ray trace / raycsg trace >= 3: {}x",
+                ratio(pov, rc)
+            );
+        }
     }
     let spheres = sphere_rows(rows);
     let rays = 1.0; // a ratio of times per ray over the same image size
@@ -754,6 +879,25 @@ mod tests {
         assert_eq!(median(vec![]), None);
         assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
         assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), Some(2.5));
+    }
+
+    #[test]
+    fn side_by_side_takes_two_cores_and_povray_runs_at_one_thread() {
+        let t = Timing { wall: 1.0, trace: 0.5 };
+        let row = |pov| Row { scene: SceneName::Bench1, primitives: 1, threads: 1, raycsg: vec![t, t], pov };
+        let why = |r: Option<&Row>, cores| side_by_side_blocker(r, cores);
+        assert_eq!(why(Some(&row(Pov::Runs(vec![t, t], false))), 2), None);
+        let two = why(Some(&row(Pov::Runs(vec![t, t], false))), 1);
+        assert_eq!(two.as_deref(), Some("1 core(s); it takes two"));
+        assert_eq!(why(None, 2).as_deref(), Some("no rounds at 1 thread"));
+        assert_eq!(
+            why(Some(&row(Pov::Runs(vec![t], true))), 2).as_deref(),
+            Some("POV-Ray ran past --pov-cap")
+        );
+        // Dropped after one slow run: fewer runs than raycsg's.
+        let slow = why(Some(&row(Pov::Runs(vec![t], false))), 2);
+        assert_eq!(slow.as_deref(), Some("POV-Ray ran past --pov-slow"));
+        assert_eq!(why(Some(&row(Pov::Skipped)), 2).as_deref(), Some("POV-Ray did not run"));
     }
 
     #[test]
