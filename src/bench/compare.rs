@@ -621,8 +621,7 @@ fn side_table(rows: &[SideRow], opts: &Options) -> String {
     let cells: Vec<Vec<String>> = rows
         .iter()
         .map(|r| {
-            let trace = |v: &[Timing]| median(v.iter().map(|t| t.trace).collect());
-            let (rc, pov) = (trace(&r.raycsg), trace(&r.pov));
+            let (rc, pov) = (medians(&r.raycsg).map(|m| m.trace), medians(&r.pov).map(|m| m.trace));
             let or = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), secs);
             vec![
                 r.scene.to_string(),
@@ -834,12 +833,11 @@ fn targets(rows: &[Row], side_rows: &[SideRow], mesh_rows: &[MeshRow]) -> String
         );
     }
     for r in side_rows.iter().filter(|r| r.scene == SceneName::Bench1) {
-        let trace = |v: &[Timing]| median(v.iter().map(|t| t.trace).collect());
-        if let (Some(rc), Some(pov)) = (trace(&r.raycsg), trace(&r.pov)) {
+        if let (Some(rc), Some(pov)) = (medians(&r.raycsg), medians(&r.pov)) {
             let _ = writeln!(
                 s,
                 "  bench1 at 1 thread, side by side, POV-Ray trace / raycsg trace >= 3: {}x",
-                ratio(pov, rc)
+                ratio(pov.trace, rc.trace)
             );
         }
     }
