@@ -769,7 +769,11 @@ pub fn render_with(
     let (w, h) = (camera.width, camera.height);
     let start = Instant::now();
     let n = w as usize * h as usize;
-    let mut color = vec![DVec3::ZERO; n];
+    // Zeroed by the allocator: fresh pages come zeroed and are faulted in by
+    // the bands that write them, on every thread, instead of all being
+    // written once here first (`vec![DVec3::ZERO; n]` does not know that
+    // its value is all zero bits: 3 ms of a 57 ms trace at 640×480).
+    let mut color: Vec<DVec3> = bytemuck::zeroed_vec(n);
     let mut first: Vec<Option<FirstHit>> = if keep_first { vec![None; n] } else { Vec::new() };
     let band = TILE as usize * w as usize;
     let job = Band {
