@@ -770,6 +770,8 @@ fn bench_compare_quick_renders_every_scene() {
             "scene             prims  thr  runs  raycsg s  POV s  POV/raycsg  raycsg trace s  POV trace s",
             "render time per camera ray",
             "raycsg, spheres-1000 against spheres-100, per camera ray: ",
+            "raycsg, spheres-1000 against spheres-100, per camera ray, the two alternated round by round \
+             (median of the rounds' ratios): ",
             "targets:",
             "whole run: ",
         ],

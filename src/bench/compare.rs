@@ -97,6 +97,16 @@ struct SideRow {
     pov: Vec<Timing>,
 }
 
+/// The largest sphere union against the base one, their raycsg renders
+/// alternated round by round at one thread count: each round's ratio of
+/// trace times (the same camera rays, so the ratio per ray).
+struct ScalingRow {
+    base: usize,
+    top: usize,
+    threads: usize,
+    ratios: Vec<f64>,
+}
+
 /// What POV-Ray gave at one scene and thread count.
 enum Pov {
     /// Not run: POV-Ray is not installed.
@@ -196,6 +206,11 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
     let mut mesh_rows = Vec::new();
     let mut side_rows = Vec::new();
     let mut notes = String::new();
+    // The two sphere unions whose time per ray is compared, kept to be
+    // alternated once every scene is measured.
+    let sphere_ns: Vec<usize> = opts.scenes.iter().filter_map(SceneName::spheres).collect();
+    let pair = base_of(&sphere_ns).zip(sphere_ns.iter().copied().max()).filter(|(b, t)| b != t);
+    let (mut base_scene, mut top_scene) = (None, None);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     for &name in &opts.scenes {
         let scene = scenes::prepare(name, &dir.0, w, h)?;
@@ -218,6 +233,11 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
         if let Some(keep) = &opts.keep {
             keep_files(&dir.0, keep, name)?;
         }
+        let slot = match (pair, name.spheres()) {
+            (Some((b, _)), Some(n)) if n == b => &mut base_scene,
+            (Some((_, t)), Some(n)) if n == t => &mut top_scene,
+            _ => &mut None,
+        };
         if mesh_ok.is_ok() {
             match (scene.camera, name) {
                 (None, _) => {}
@@ -231,6 +251,13 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
                 (Some(camera), _) => mesh_rows.push(measure_mesh(&scene, &camera, &dir.0, opts)?),
             }
         }
+        *slot = Some(scene);
+    }
+    let mut scaling = Vec::new();
+    if let (Some(base), Some(top)) = (&base_scene, &top_scene) {
+        for &threads in &opts.threads {
+            scaling.push(alternate_scaling(&exe, base, top, &dir.0, threads, opts)?);
+        }
     }
 
     pr(out, &format!("\n{notes}"))?;
@@ -239,10 +266,11 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
         pr(out, &side_table(&side_rows, opts))?;
     }
     pr(out, &per_ray_table(&rows, opts))?;
+    pr(out, &scaling_line(&scaling))?;
     if !mesh_rows.is_empty() {
         pr(out, &mesh_table(&mesh_rows, opts))?;
     }
-    pr(out, &targets(&rows, &side_rows, &mesh_rows))?;
+    pr(out, &targets(&rows, &side_rows, &scaling, &mesh_rows))?;
     pr(out, &format!("\nwhole run: {:.0} s\n", start.elapsed().as_secs_f64()))
 }
 
@@ -455,6 +483,61 @@ fn side_by_side(exe: &Path, scene: &Prepared, dir: &Path, opts: &Options) -> Res
     Ok(SideRow { scene: scene.name, raycsg: raycsg?, pov })
 }
 
+/// raycsg's renders of the sphere unions `base` and `top` alternated for
+/// `opts.rounds` rounds at `threads`, the order flipping every round, so
+/// that each round's two renders run within a second or two of each other,
+/// through the same speed of the machine. (Measured scene by scene, the
+/// two are minutes apart; POV-Ray, dropped after its capped runs at 10⁵
+/// spheres, no longer runs between the larger one's renders either.)
+fn alternate_scaling(
+    exe: &Path,
+    base: &Prepared,
+    top: &Prepared,
+    dir: &Path,
+    threads: usize,
+    opts: &Options,
+) -> Result<ScalingRow> {
+    let size = (opts.width, opts.height);
+    let mut ratios = Vec::new();
+    for round in 1..=opts.rounds {
+        progress(&format!(
+            "{} against {}, {threads} thread(s), round {round}/{}",
+            top.name, base.name, opts.rounds
+        ));
+        let (b, t) = if round % 2 == 0 {
+            let t = run_raycsg(exe, top, dir, threads, size)?;
+            (run_raycsg(exe, base, dir, threads, size)?, t)
+        } else {
+            let b = run_raycsg(exe, base, dir, threads, size)?;
+            (b, run_raycsg(exe, top, dir, threads, size)?)
+        };
+        ratios.push(t.trace / b.trace);
+    }
+    let n = |s: &Prepared| s.name.spheres().expect("a sphere union");
+    Ok(ScalingRow { base: n(base), top: n(top), threads, ratios })
+}
+
+/// The alternated sphere unions' ratios, one line.
+fn scaling_line(rows: &[ScalingRow]) -> String {
+    let Some(first) = rows.first() else { return String::new() };
+    let parts: Vec<String> = rows
+        .iter()
+        .filter_map(|r| {
+            let m = median(r.ratios.clone())?;
+            let lo = r.ratios.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = r.ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            Some(format!("{m:.2}x at {} thread(s) (rounds {lo:.2}-{hi:.2})", r.threads))
+        })
+        .collect();
+    format!(
+        "raycsg, spheres-{} against spheres-{}, per camera ray, the two alternated round by round (median of \
+         the rounds' ratios): {}\n",
+        first.top,
+        first.base,
+        parts.join(", ")
+    )
+}
+
 fn keep_files(dir: &Path, keep: &Path, name: SceneName) -> Result<()> {
     std::fs::create_dir_all(keep).map_err(|e| Error::Write { path: keep.to_path_buf(), source: e })?;
     for file in [
@@ -644,17 +727,16 @@ fn side_table(rows: &[SideRow], opts: &Options) -> String {
 
 /// The sphere unions present, as (spheres, row).
 fn sphere_rows(rows: &[Row]) -> Vec<(usize, &Row)> {
-    rows.iter()
-        .filter_map(|r| match r.scene {
-            SceneName::Spheres(n) => Some((n, r)),
-            _ => None,
-        })
-        .collect()
+    rows.iter().filter_map(|r| Some((r.scene.spheres()?, r))).collect()
 }
 
 /// The sphere union the others are compared with: 100 spheres, else the fewest.
 fn base_spheres(rows: &[Row]) -> Option<usize> {
-    let ns: Vec<usize> = sphere_rows(rows).iter().map(|(n, _)| *n).collect();
+    base_of(&sphere_rows(rows).iter().map(|(n, _)| *n).collect::<Vec<_>>())
+}
+
+/// Of the sphere unions of `ns`, the one the others are compared with.
+fn base_of(ns: &[usize]) -> Option<usize> {
     if ns.contains(&100) { Some(100) } else { ns.iter().copied().min() }
 }
 
@@ -817,7 +899,7 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
 }
 
 /// The targets, each with what this run measured.
-fn targets(rows: &[Row], side_rows: &[SideRow], mesh_rows: &[MeshRow]) -> String {
+fn targets(rows: &[Row], side_rows: &[SideRow], scaling: &[ScalingRow], mesh_rows: &[MeshRow]) -> String {
     let mut s = String::from("\ntargets:\n");
     for r in rows.iter().filter(|r| r.scene == SceneName::Bench1) {
         let rc = medians(&r.raycsg).expect("at least one round");
@@ -850,6 +932,16 @@ fn targets(rows: &[Row], side_rows: &[SideRow], mesh_rows: &[MeshRow]) -> String
                 "  spheres-100000 / spheres-100 raycsg time per camera ray at {} thread(s) <= 3: {:.2}x",
                 top.threads,
                 per_ray(top, rays).0 / per_ray(base, rays).0
+            );
+        }
+    }
+    for r in scaling.iter().filter(|r| r.base == 100 && r.top == 100_000) {
+        if let Some(m) = median(r.ratios.clone()) {
+            let _ = writeln!(
+                s,
+                "  spheres-100000 / spheres-100 raycsg time per camera ray at {} thread(s), the two alternated \
+                 <= 3: {m:.2}x",
+                r.threads
             );
         }
     }
@@ -896,6 +988,24 @@ mod tests {
         let slow = why(Some(&row(Pov::Runs(vec![t], false))), 2);
         assert_eq!(slow.as_deref(), Some("POV-Ray ran past --pov-slow"));
         assert_eq!(why(Some(&row(Pov::Skipped)), 2).as_deref(), Some("POV-Ray did not run"));
+    }
+
+    #[test]
+    fn sphere_unions_are_compared_with_100_else_the_fewest() {
+        assert_eq!(base_of(&[10, 100, 1000]), Some(100));
+        assert_eq!(base_of(&[1000, 10]), Some(10));
+        assert_eq!(base_of(&[]), None);
+        let line = scaling_line(&[
+            ScalingRow { base: 100, top: 1000, threads: 1, ratios: vec![1.5, 1.2, 2.0] },
+            ScalingRow { base: 100, top: 1000, threads: 2, ratios: vec![1.0, 3.0] },
+        ]);
+        assert_eq!(
+            line,
+            "raycsg, spheres-1000 against spheres-100, per camera ray, the two alternated round by round \
+             (median of the rounds' ratios): 1.50x at 1 thread(s) (rounds 1.20-2.00), 2.00x at 2 thread(s) \
+             (rounds 1.00-3.00)\n"
+        );
+        assert_eq!(scaling_line(&[]), "");
     }
 
     #[test]

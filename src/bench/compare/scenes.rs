@@ -48,6 +48,15 @@ impl SceneName {
         [Self::Bench1, Self::Spheres(10), Self::Spheres(100), Self::Spheres(1000), Self::GlassAndMirror];
     /// The most spheres a scene may ask for.
     pub const MAX_SPHERES: usize = 1_000_000;
+
+    /// The number of spheres of a sphere union.
+    #[must_use]
+    pub fn spheres(&self) -> Option<usize> {
+        match self {
+            Self::Spheres(n) => Some(*n),
+            _ => None,
+        }
+    }
 }
 
 impl fmt::Display for SceneName {
