@@ -233,11 +233,6 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
         if let Some(keep) = &opts.keep {
             keep_files(&dir.0, keep, name)?;
         }
-        let slot = match (pair, name.spheres()) {
-            (Some((b, _)), Some(n)) if n == b => &mut base_scene,
-            (Some((_, t)), Some(n)) if n == t => &mut top_scene,
-            _ => &mut None,
-        };
         if mesh_ok.is_ok() {
             match (scene.camera, name) {
                 (None, _) => {}
@@ -251,7 +246,11 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
                 (Some(camera), _) => mesh_rows.push(measure_mesh(&scene, &camera, &dir.0, opts)?),
             }
         }
-        *slot = Some(scene);
+        match (pair, name.spheres()) {
+            (Some((b, _)), Some(n)) if n == b => base_scene = Some(scene),
+            (Some((_, t)), Some(n)) if n == t => top_scene = Some(scene),
+            _ => {}
+        }
     }
     let mut scaling = Vec::new();
     if let (Some(base), Some(top)) = (&base_scene, &top_scene) {
