@@ -240,6 +240,10 @@ pub struct CompareArgs {
     /// rounds (default 20; --quick: 2); 0 skips it.
     #[arg(long, value_parser = seconds_or_zero)]
     pub side_by_side: Option<f64>,
+    /// Rounds of both renderers pinned to one core, alternated, at 1
+    /// thread, after each scene's rounds (default: --rounds); 0 skips them.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=1000))]
+    pub one_core: Option<u32>,
     /// Copy each scene's files and last images into this directory.
     #[arg(long)]
     pub keep: Option<PathBuf>,
@@ -695,13 +699,15 @@ fn compare_options(a: CompareArgs) -> bench::compare::Options {
     if let Some(rest) = command.find(" bench ").map(|i| command[i..].to_owned()) {
         command = format!("raycsg{rest}");
     }
+    let rounds = a.rounds.unwrap_or(if q { 1 } else { 5 });
     bench::compare::Options {
         scenes,
         threads: a.threads.map_or_else(
             || if q { vec![1] } else { vec![1, 2] },
             |t| t.into_iter().map(|n| n as usize).collect(),
         ),
-        rounds: a.rounds.unwrap_or(if q { 1 } else { 5 }),
+        rounds,
+        one_core: a.one_core.unwrap_or(rounds),
         width: a.width.unwrap_or(if q { 160 } else { 640 }),
         height: a.height.unwrap_or(if q { 120 } else { 480 }),
         pov_cap: std::time::Duration::from_secs_f64(a.pov_cap),

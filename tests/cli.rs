@@ -749,7 +749,7 @@ fn out_of_range_scales_and_tolerances() {
 }
 
 /// `bench compare --quick`: every scene gives a row of the render table,
-/// with POV-Ray a row of the side-by-side table, the sphere unions a row of
+/// with POV-Ray a row of the side-by-side and one-core tables, the sphere unions a row of
 /// time per ray, bench1 and the small unions a row of the mesh table;
 /// without POV-Ray or the Python libraries those parts say they were
 /// skipped, and the rest still runs. Nothing is left in the working
@@ -761,6 +761,8 @@ fn bench_compare_quick_renders_every_scene() {
         |args: &[&str]| Command::new(args[0]).args(&args[1..]).output().is_ok_and(|o| o.status.success());
     let has_pov = has(&["povray", "--version"]);
     let has_mesh = has(&["python3", "-c", "import manifold3d, embreex, numpy"]);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let pins = has(&["taskset", "-c", &(cores - 1).to_string(), "true"]);
     let out = ok(&dir, &["bench", "compare", "--quick"], "");
     says(
         &out,
@@ -780,14 +782,16 @@ fn bench_compare_quick_renders_every_scene() {
         let n = out.lines().filter(|l| l.starts_with(&format!("{name} "))).count();
         assert_eq!(n, rows, "{name}: {rows} rows expected in\n{out}");
     };
-    // The render table, with POV-Ray the side-by-side table, and the table
-    // of time per ray; the mesh table for bench1 and up to 100 spheres.
+    // The render table, with POV-Ray the side-by-side table and (where
+    // processes can be pinned) the one-core table, and the table of time
+    // per ray; the mesh table for bench1 and up to 100 spheres.
     let (mesh, pov) = (usize::from(has_mesh), usize::from(has_pov));
-    row("bench1", 1 + pov + mesh);
-    row("spheres-10", 2 + pov + mesh);
-    row("spheres-100", 2 + pov + mesh);
-    row("spheres-1000", 2 + pov);
-    row("glass-and-mirror", 1 + pov);
+    let pin = usize::from(has_pov && pins);
+    row("bench1", 1 + pov + pin + mesh);
+    row("spheres-10", 2 + pov + pin + mesh);
+    row("spheres-100", 2 + pov + pin + mesh);
+    row("spheres-1000", 2 + pov + pin);
+    row("glass-and-mirror", 1 + pov + pin);
     if has_pov {
         assert!(!out.contains("skipped: POV-Ray"), "{out}");
         says(
@@ -799,6 +803,26 @@ fn bench_compare_quick_renders_every_scene() {
                 "bench1 at 1 thread, side by side, POV-Ray trace / raycsg trace >= 3: ",
             ],
         );
+        // Pinning needs taskset (util-linux) and a system that allows it;
+        // without them the run says so and goes on.
+        if pins {
+            let core = cores - 1;
+            let pinned = format!(
+                "one core each at 1 thread: both renderers pinned to core {core} (taskset -c {core}), \
+                 alternated for 1 round(s)"
+            );
+            says(
+                &out,
+                &[
+                    pinned.as_str(),
+                    "scene             runs  raycsg trace s  POV trace s  POV/raycsg  raycsg pinned/free  POV \
+                     pinned/free",
+                    "bench1 at 1 thread, one core each, POV-Ray trace / raycsg trace >= 3: ",
+                ],
+            );
+        } else {
+            says(&out, &["skipped: one core each, every scene: "]);
+        }
     } else {
         says(&out, &["skipped: POV-Ray, every scene: povray does not run", "apt-get install povray"]);
         eprintln!(
@@ -839,4 +863,6 @@ fn bench_compare_quick_renders_every_scene() {
     says(&stderr, &["expected seconds above 0"]);
     let (_, stderr) = fails_with(&dir, 2, &["bench", "compare", "--side-by-side=-1"], "");
     says(&stderr, &["expected seconds from 0 to 1e6, found '-1'"]);
+    let (_, stderr) = fails_with(&dir, 2, &["bench", "compare", "--one-core", "1001"], "");
+    says(&stderr, &["--one-core", "1001"]);
 }

@@ -75,6 +75,8 @@ pub struct Options {
     pub volume_grid: u32,
     /// How long both renderers run side by side at one thread (zero: not at all).
     pub side_by_side: Duration,
+    /// Rounds of both renderers pinned to one core at one thread (zero: none).
+    pub one_core: u32,
     /// A directory to copy the scenes and the last images into.
     pub keep: Option<PathBuf>,
     /// The command line, for the header.
@@ -90,7 +92,8 @@ struct Row {
     pov: Pov,
 }
 
-/// One scene at one thread, both renderers at once: the runs of each.
+/// One scene at one thread, measured apart from its rounds (both
+/// renderers at once, or both pinned to one core): the runs of each.
 struct SideRow {
     scene: SceneName,
     raycsg: Vec<Timing>,
@@ -205,6 +208,7 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
     let mut rows = Vec::new();
     let mut mesh_rows = Vec::new();
     let mut side_rows = Vec::new();
+    let mut pinned_rows = Vec::new();
     let mut notes = String::new();
     // The two sphere unions whose time per ray is compared, kept to be
     // alternated once every scene is measured.
@@ -212,6 +216,13 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
     let pair = base_of(&sphere_ns).zip(sphere_ns.iter().copied().max()).filter(|(b, t)| b != t);
     let (mut base_scene, mut top_scene) = (None, None);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // The core both renderers are pinned to: the last, away from the
+    // interrupts and daemons that favour the first.
+    let core = cores - 1;
+    let pin_ok = if opts.one_core == 0 { Err("--one-core 0".to_owned()) } else { pinning(core) };
+    if let (Err(why), true) = (&pin_ok, pov_version.is_ok()) {
+        pr(out, &format!("skipped: one core each, every scene: {why}\n"))?;
+    }
     for &name in &opts.scenes {
         let scene = scenes::prepare(name, &dir.0, w, h)?;
         let _ =
@@ -221,13 +232,21 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
         for &threads in &opts.threads {
             rows.push(measure(&exe, &scene, &dir.0, threads, pov, opts)?);
         }
+        let one = rows.iter().rev().take(opts.threads.len()).find(|r| r.threads == 1);
         if pov && !opts.side_by_side.is_zero() {
-            let one = rows.iter().rev().take(opts.threads.len()).find(|r| r.threads == 1);
             match side_by_side_blocker(one, cores) {
                 Some(why) => {
                     let _ = writeln!(notes, "{name}: not measured side by side: {why}");
                 }
                 None => side_rows.push(side_by_side(&exe, &scene, &dir.0, opts)?),
+            }
+        }
+        if pov && pin_ok.is_ok() {
+            match one_thread_blocker(one) {
+                Some(why) => {
+                    let _ = writeln!(notes, "{name}: not measured on one core: {why}");
+                }
+                None => pinned_rows.push(one_core(&exe, &scene, &dir.0, core, opts)?),
             }
         }
         if let Some(keep) = &opts.keep {
@@ -264,12 +283,15 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
     if !side_rows.is_empty() {
         pr(out, &side_table(&side_rows, opts))?;
     }
+    if !pinned_rows.is_empty() {
+        pr(out, &pinned_table(&pinned_rows, &rows, core, opts))?;
+    }
     pr(out, &per_ray_table(&rows, opts))?;
     pr(out, &scaling_line(&scaling))?;
     if !mesh_rows.is_empty() {
         pr(out, &mesh_table(&mesh_rows, opts))?;
     }
-    pr(out, &targets(&rows, &side_rows, &scaling, &mesh_rows))?;
+    pr(out, &targets(&rows, &side_rows, &pinned_rows, &scaling, &mesh_rows))?;
     pr(out, &format!("\nwhole run: {:.0} s\n", start.elapsed().as_secs_f64()))
 }
 
@@ -306,6 +328,29 @@ fn header(opts: &Options, pov: Option<&str>) -> String {
     )
 }
 
+/// `cmd` run through `taskset -c core`: it and every thread it starts run
+/// on that core alone.
+fn on_core(cmd: &Command, core: usize) -> Command {
+    let mut c = Command::new("taskset");
+    c.arg("-c").arg(core.to_string()).arg(cmd.get_program()).args(cmd.get_args());
+    c
+}
+
+/// Whether a process can be pinned to `core` (`taskset`, from util-linux,
+/// runs and the system lets it), or why not.
+fn pinning(core: usize) -> std::result::Result<(), String> {
+    let mut cmd = on_core(&Command::new("true"), core);
+    match cmd.output() {
+        Ok(o) if o.status.success() => Ok(()),
+        Ok(o) => Err(format!(
+            "`{}` failed: {}",
+            process::command_line(&cmd),
+            process::tail(&String::from_utf8_lossy(&o.stderr), 2)
+        )),
+        Err(e) => Err(format!("taskset does not run ({e}); it comes with util-linux")),
+    }
+}
+
 fn raycsg_cmd(exe: &Path, scene: &Prepared, dir: &Path, threads: usize, (w, h): (u32, u32)) -> Command {
     let mut c = Command::new(exe);
     c.arg("render")
@@ -328,9 +373,20 @@ fn pov_cmd(scene: &Prepared, dir: &Path, threads: usize, (w, h): (u32, u32)) -> 
     c
 }
 
-/// One raycsg run: its times, checked against the rays asked for.
-fn run_raycsg(exe: &Path, scene: &Prepared, dir: &Path, threads: usize, size: (u32, u32)) -> Result<Timing> {
+/// One raycsg run (on core `pin` alone, if given): its times, checked
+/// against the rays asked for.
+fn run_raycsg(
+    exe: &Path,
+    scene: &Prepared,
+    dir: &Path,
+    threads: usize,
+    size: (u32, u32),
+    pin: Option<usize>,
+) -> Result<Timing> {
     let mut cmd = raycsg_cmd(exe, scene, dir, threads, size);
+    if let Some(core) = pin {
+        cmd = on_core(&cmd, core);
+    }
     let Ran::Exited { wall, stdout, .. } = run_capped(&mut cmd, dir, "raycsg", Duration::MAX)? else {
         unreachable!("no cap");
     };
@@ -347,15 +403,20 @@ fn run_raycsg(exe: &Path, scene: &Prepared, dir: &Path, threads: usize, size: (u
     Ok(Timing { wall, trace: stats.trace })
 }
 
-/// One POV-Ray run; `None` when it ran past `cap`.
+/// One POV-Ray run (on core `pin` alone, if given); `None` when it ran
+/// past `cap`.
 fn run_pov(
     scene: &Prepared,
     dir: &Path,
     threads: usize,
     size: (u32, u32),
     cap: Duration,
+    pin: Option<usize>,
 ) -> Result<Option<Timing>> {
     let mut cmd = pov_cmd(scene, dir, threads, size);
+    if let Some(core) = pin {
+        cmd = on_core(&cmd, core);
+    }
     match run_capped(&mut cmd, dir, "pov", cap)? {
         Ran::OverCap => Ok(None),
         Ran::Exited { wall, stderr, .. } => {
@@ -381,9 +442,9 @@ fn progress(what: &str) {
 fn warm_up(exe: &Path, scene: &Prepared, dir: &Path, pov: bool, opts: &Options) -> Result<()> {
     progress(&format!("{}: warming up", scene.name));
     let threads = opts.threads[0];
-    run_raycsg(exe, scene, dir, threads, WARM_UP_SIZE)?;
+    run_raycsg(exe, scene, dir, threads, WARM_UP_SIZE, None)?;
     if pov {
-        run_pov(scene, dir, threads, WARM_UP_SIZE, opts.pov_cap)?;
+        run_pov(scene, dir, threads, WARM_UP_SIZE, opts.pov_cap, None)?;
     }
     Ok(())
 }
@@ -407,7 +468,7 @@ fn measure(
                 if pov_done {
                     continue;
                 }
-                match run_pov(scene, dir, threads, size, opts.pov_cap)? {
+                match run_pov(scene, dir, threads, size, opts.pov_cap, None)? {
                     None => (over_cap, pov_done) = (true, true),
                     Some(t) => {
                         pov_done = t.wall > opts.pov_slow.as_secs_f64();
@@ -415,7 +476,7 @@ fn measure(
                     }
                 }
             } else {
-                raycsg.push(run_raycsg(exe, scene, dir, threads, size)?);
+                raycsg.push(run_raycsg(exe, scene, dir, threads, size, None)?);
             }
         }
     }
@@ -429,6 +490,12 @@ fn side_by_side_blocker(one: Option<&Row>, cores: usize) -> Option<String> {
     if cores < 2 {
         return Some(format!("{cores} core(s); it takes two"));
     }
+    one_thread_blocker(one)
+}
+
+/// Why a scene is not measured at one thread apart from its rounds (`one`
+/// is its row at 1 thread), if it is not: POV-Ray did not run every round.
+fn one_thread_blocker(one: Option<&Row>) -> Option<String> {
     let Some(one) = one else { return Some("no rounds at 1 thread".to_owned()) };
     match &one.pov {
         Pov::Runs(_, true) => Some("POV-Ray ran past --pov-cap".to_owned()),
@@ -455,7 +522,7 @@ fn side_by_side(exe: &Path, scene: &Prepared, dir: &Path, opts: &Options) -> Res
                 if !runs.is_empty() && Instant::now() >= deadline {
                     break Ok(runs);
                 }
-                match run_pov(scene, dir, 1, size, opts.pov_cap) {
+                match run_pov(scene, dir, 1, size, opts.pov_cap, None) {
                     Ok(Some(t)) => runs.push(t),
                     Ok(None) => break Ok(runs),
                     Err(e) => break Err(e),
@@ -469,7 +536,7 @@ fn side_by_side(exe: &Path, scene: &Prepared, dir: &Path, opts: &Options) -> Res
             if done() {
                 break Ok(runs);
             }
-            match run_raycsg(exe, scene, dir, 1, size) {
+            match run_raycsg(exe, scene, dir, 1, size, None) {
                 Ok(_) if done() => break Ok(runs),
                 Ok(t) => runs.push(t),
                 Err(e) => break Err(e),
@@ -480,6 +547,33 @@ fn side_by_side(exe: &Path, scene: &Prepared, dir: &Path, opts: &Options) -> Res
     let pov =
         pov.map_err(|_| Error::Usage("the side-by-side POV-Ray runs stopped unexpectedly".into()))??;
     Ok(SideRow { scene: scene.name, raycsg: raycsg?, pov })
+}
+
+/// Both renderers at one thread, alternated for `opts.one_core` rounds
+/// with the order flipping, each pinned to `core`. POV-Ray 3.7 renders on
+/// its `+WT` threads but hands the pixels to a front-end thread that works
+/// beside them (at 1280×960, 0.5–0.6 CPU seconds against its render
+/// thread's 0.9–1.2): unpinned, that thread takes a second core, so its
+/// one-thread rounds have two cores at work to raycsg's one. Pinned, the
+/// two renderers have one core each.
+fn one_core(exe: &Path, scene: &Prepared, dir: &Path, core: usize, opts: &Options) -> Result<SideRow> {
+    let size = (opts.width, opts.height);
+    let (mut raycsg, mut pov) = (Vec::new(), Vec::new());
+    for round in 1..=opts.one_core {
+        progress(&format!("{}, 1 thread, both on core {core}, round {round}/{}", scene.name, opts.one_core));
+        let pov_first = round % 2 == 0;
+        for turn in 0..2 {
+            if (turn == 0) == pov_first {
+                // A capped run leaves the rest to the runs before it.
+                if let Some(t) = run_pov(scene, dir, 1, size, opts.pov_cap, Some(core))? {
+                    pov.push(t);
+                }
+            } else {
+                raycsg.push(run_raycsg(exe, scene, dir, 1, size, Some(core))?);
+            }
+        }
+    }
+    Ok(SideRow { scene: scene.name, raycsg, pov })
 }
 
 /// raycsg's renders of the sphere unions `base` and `top` alternated for
@@ -504,11 +598,11 @@ fn alternate_scaling(
             top.name, base.name, opts.rounds
         ));
         let (b, t) = if round % 2 == 0 {
-            let t = run_raycsg(exe, top, dir, threads, size)?;
-            (run_raycsg(exe, base, dir, threads, size)?, t)
+            let t = run_raycsg(exe, top, dir, threads, size, None)?;
+            (run_raycsg(exe, base, dir, threads, size, None)?, t)
         } else {
-            let b = run_raycsg(exe, base, dir, threads, size)?;
-            (b, run_raycsg(exe, top, dir, threads, size)?)
+            let b = run_raycsg(exe, base, dir, threads, size, None)?;
+            (b, run_raycsg(exe, top, dir, threads, size, None)?)
         };
         ratios.push(t.trace / b.trace);
     }
@@ -724,6 +818,52 @@ fn side_table(rows: &[SideRow], opts: &Options) -> String {
     )
 }
 
+/// The one-core rounds, with each renderer's pinned median trace against
+/// its unpinned one in the scene's alternated rounds at 1 thread (`rows`).
+fn pinned_table(pinned: &[SideRow], rows: &[Row], core: usize, opts: &Options) -> String {
+    let cells: Vec<Vec<String>> = pinned
+        .iter()
+        .map(|r| {
+            let (rc, pov) = (medians(&r.raycsg).map(|m| m.trace), medians(&r.pov).map(|m| m.trace));
+            let free = rows.iter().find(|x| x.scene == r.scene && x.threads == 1);
+            let free_rc = free.and_then(|x| medians(&x.raycsg)).map(|m| m.trace);
+            let free_pov = free.and_then(|x| match &x.pov {
+                Pov::Runs(v, _) => medians(v).map(|m| m.trace),
+                Pov::Skipped => None,
+            });
+            let or = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), secs);
+            let over = |a: Option<f64>, b: Option<f64>| {
+                a.zip(b).map_or_else(|| "-".to_owned(), |(a, b)| ratio(a, b))
+            };
+            vec![
+                r.scene.to_string(),
+                format!("{}/{}", r.raycsg.len(), r.pov.len()),
+                or(rc),
+                or(pov),
+                over(pov, rc),
+                over(rc, free_rc),
+                over(pov, free_pov),
+            ]
+        })
+        .collect();
+    let head = [
+        "scene",
+        "runs",
+        "raycsg trace s",
+        "POV trace s",
+        "POV/raycsg",
+        "raycsg pinned/free",
+        "POV pinned/free",
+    ];
+    format!(
+        "\none core each at 1 thread: both renderers pinned to core {core} (taskset -c {core}), alternated for {} \
+         round(s); POV-Ray's front-end thread then shares its render thread's core instead of taking another; \
+         medians of the trace seconds, and each renderer's against its own in the 1-thread rounds (free)\n{}",
+        opts.one_core,
+        table(&head, &cells)
+    )
+}
+
 /// The sphere unions present, as (spheres, row).
 fn sphere_rows(rows: &[Row]) -> Vec<(usize, &Row)> {
     rows.iter().filter_map(|r| Some((r.scene.spheres()?, r))).collect()
@@ -898,7 +1038,13 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
 }
 
 /// The targets, each with what this run measured.
-fn targets(rows: &[Row], side_rows: &[SideRow], scaling: &[ScalingRow], mesh_rows: &[MeshRow]) -> String {
+fn targets(
+    rows: &[Row],
+    side_rows: &[SideRow],
+    pinned_rows: &[SideRow],
+    scaling: &[ScalingRow],
+    mesh_rows: &[MeshRow],
+) -> String {
     let mut s = String::from("\ntargets:\n");
     for r in rows.iter().filter(|r| r.scene == SceneName::Bench1) {
         let rc = medians(&r.raycsg).expect("at least one round");
@@ -918,6 +1064,15 @@ fn targets(rows: &[Row], side_rows: &[SideRow], scaling: &[ScalingRow], mesh_row
             let _ = writeln!(
                 s,
                 "  bench1 at 1 thread, side by side, POV-Ray trace / raycsg trace >= 3: {}x",
+                ratio(pov.trace, rc.trace)
+            );
+        }
+    }
+    for r in pinned_rows.iter().filter(|r| r.scene == SceneName::Bench1) {
+        if let (Some(rc), Some(pov)) = (medians(&r.raycsg), medians(&r.pov)) {
+            let _ = writeln!(
+                s,
+                "  bench1 at 1 thread, one core each, POV-Ray trace / raycsg trace >= 3: {}x",
                 ratio(pov.trace, rc.trace)
             );
         }
@@ -987,6 +1142,17 @@ mod tests {
         let slow = why(Some(&row(Pov::Runs(vec![t], false))), 2);
         assert_eq!(slow.as_deref(), Some("POV-Ray ran past --pov-slow"));
         assert_eq!(why(Some(&row(Pov::Skipped)), 2).as_deref(), Some("POV-Ray did not run"));
+        // Pinned to one core, both run on one: a second is not needed.
+        assert_eq!(one_thread_blocker(Some(&row(Pov::Runs(vec![t, t], false)))), None);
+        assert_eq!(one_thread_blocker(Some(&row(Pov::Skipped))).as_deref(), Some("POV-Ray did not run"));
+    }
+
+    #[test]
+    fn pinned_commands_run_the_same_program_and_arguments_through_taskset() {
+        let mut cmd = Command::new("povray");
+        cmd.args(["+Ia.pov", "+WT1"]);
+        let pinned = on_core(&cmd, 1);
+        assert_eq!(process::command_line(&pinned), "taskset -c 1 povray +Ia.pov +WT1");
     }
 
     #[test]
