@@ -657,14 +657,27 @@ fn measure_mesh(
     let (w, h) = (opts.width, opts.height);
     progress(&format!("{}: the mesh approach ({} segments)", scene.name, opts.segments));
     let tree = oracle_tree(&scene.solid)?;
-    let run = mesh::run(dir, &scene.name.to_string(), tree, camera, (w, h), opts.segments, opts.rounds)?;
-    progress(&format!("{}: raycsg primary rays and volume", scene.name));
     let t = Instant::now();
     let solid = Solid::build(&scene.solid)?;
     let raycsg_build = t.elapsed().as_secs_f64();
-    let raycsg = bench::primary_rays(&scene.name.to_string(), &solid, camera, w, h, 1, opts.rounds);
+    // raycsg's primary rays, one run of each kind between Embree's casts;
+    // the best of each, as of Embree's.
+    let label = scene.name.to_string();
+    let (mut every, mut first): (Option<bench::BenchResult>, Option<bench::BenchResult>) = (None, None);
+    let keep = |best: &mut Option<bench::BenchResult>, r: bench::BenchResult| {
+        if best.as_ref().is_none_or(|b| r.seconds < b.seconds) {
+            *best = Some(r);
+        }
+    };
+    let run = mesh::run(dir, &label, tree, camera, (w, h), opts.segments, opts.rounds, || {
+        keep(&mut every, bench::primary_rays(&label, &solid, camera, w, h, 1, 1));
+        keep(&mut first, bench::primary_first_crossings(&label, &solid, camera, w, h, 1, 1));
+    })?;
+    progress(&format!("{}: raycsg volume", scene.name));
+    // A scene that failed in the script never reached its casts.
+    let raycsg = every.unwrap_or_else(|| bench::primary_rays(&label, &solid, camera, w, h, 1, opts.rounds));
     let raycsg_first =
-        bench::primary_first_crossings(&scene.name.to_string(), &solid, camera, w, h, 1, opts.rounds);
+        first.unwrap_or_else(|| bench::primary_first_crossings(&label, &solid, camera, w, h, 1, opts.rounds));
     let volume = if matches!(scene.name, SceneName::Spheres(_)) {
         grid_volume(&solid, opts.volume_grid)
     } else {
@@ -1021,7 +1034,8 @@ fn mesh_table(rows: &[MeshRow], opts: &Options) -> String {
          + casting one primary ray per pixel, {}x{}, closest hit (Embree, one thread), best of {} casts; \
          first image s = boolean + build + cast. raycsg: Solid::build, then primary-ray classification \
          (every span of each ray; first-hit: only its first crossing, as Embree's closest hit) on 1 thread, \
-         best of {}, the rays made before timing as Embree's are; its volume is the reference of the volume \
+         best of {}, each run of both kinds between two of Embree's casts (the order flipping every round), \
+         the rays made before timing as Embree's are; its volume is the reference of the volume \
          error: by the kernel's integration (`volume --rel-tol {:e}`), or for the sphere unions by the \
          midpoint rule on a grid of {}x{} z rays of exact inside length (± its change from half the grid)\n{}{notes}",
         versions.as_deref().unwrap_or("manifold3d, embreex"),

@@ -3,6 +3,7 @@
 
 Usage:
     python3 tests/oracle/mesh_raycast.py < request.json
+    python3 tests/oracle/mesh_raycast.py --interleave   (request and commands on stdin, see below)
 
 `raycsg bench compare` writes the request and reads the answer; the script
 also runs by itself. The request:
@@ -44,6 +45,15 @@ Answer (stdout), one JSON object:
 
 A case that fails (for example, out of memory) reports its error and the
 others still run.
+
+With --interleave, the request is the first line of stdin, and each case's
+casts wait for a command, so that a caller can time its own rays between
+them, through the same spells of the machine's speed: once a case is
+built the script prints the line {"ready": true}; then each line "cast"
+on stdin casts once and prints {"cast_s", "cast_cpu_s"}, and the line
+"done" (or the end of stdin) ends the case, whose result keeps the best
+of its casts (one cast is made if none was asked for). `runs` is then
+unused. The answer follows as above, on one line.
 """
 
 import importlib.metadata
@@ -97,8 +107,26 @@ class Clock:
         self.cpu = time.process_time() - self.cpu
 
 
-def measure(case, segments, runs):
-    """One case's stages, as a dict of results."""
+def say(obj):
+    """One JSON line on stdout, flushed: the caller is waiting for it."""
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def commanded_casts():
+    """Yields once per "cast" line on stdin, until "done" or its end."""
+    for line in sys.stdin:
+        command = line.strip()
+        if command == "done":
+            return
+        if command != "cast":
+            raise ValueError(f"unknown command {command!r} (expected cast or done)")
+        yield
+
+
+def measure(case, segments, runs, interleave=False):
+    """One case's stages, as a dict of results; with `interleave`, each
+    cast waits for a command on stdin."""
     origins, dirs = primary_rays(case["camera"], int(case["width"]), int(case["height"]))
     origins = np.ascontiguousarray(origins, dtype=np.float32)
     dirs = np.ascontiguousarray(dirs, dtype=np.float32)
@@ -116,10 +144,20 @@ def measure(case, segments, runs):
         mesh_construction.TriangleMesh(scene, vertices, indices)
         scene.run(origins[:1], dirs[:1])  # commits the scene: builds the BVH
 
-    casts = []
-    for _ in range(max(1, runs)):
+    def one_cast():
         with Clock() as cast:
             prim = scene.run(origins, dirs)
+        return cast, prim
+
+    casts = []
+    if interleave:
+        say({"ready": True})
+        for _ in commanded_casts():
+            cast, prim = one_cast()
+            casts.append(cast)
+            say({"cast_s": cast.wall, "cast_cpu_s": cast.cpu})
+    while not casts or (not interleave and len(casts) < runs):
+        cast, prim = one_cast()
         casts.append(cast)
     cast = min(casts, key=lambda c: c.wall)
 
@@ -140,13 +178,14 @@ def measure(case, segments, runs):
 
 def main():
     sys.setrecursionlimit(max(sys.getrecursionlimit(), JSON_DEPTH))
-    request = json.load(sys.stdin)
+    interleave = "--interleave" in sys.argv[1:]
+    request = json.loads(sys.stdin.readline()) if interleave else json.load(sys.stdin)
     segments = int(request.get("segments", 64))
     runs = int(request.get("runs", 1))
     results = []
     for case in request["cases"]:
         try:
-            results.append(measure(case, segments, runs))
+            results.append(measure(case, segments, runs, interleave))
         except (MemoryError, ValueError, RuntimeError) as e:
             results.append({"name": case.get("name", "?"), "error": f"{type(e).__name__}: {e}"})
     out = {

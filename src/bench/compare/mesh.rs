@@ -1,8 +1,9 @@
 //! The mesh approach on the same geometry: manifold3d's boolean of the
 //! tree, then Embree's ray casting of the result, run by
-//! `tests/oracle/mesh_raycast.py` (one Python process per scene).
+//! `tests/oracle/mesh_raycast.py` (one Python process per scene), its
+//! casts interleaved with the caller's own measurement.
 
-use std::io::Write as _;
+use std::io::{BufRead as _, BufReader, Write as _};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
@@ -61,12 +62,18 @@ pub fn available() -> std::result::Result<(), String> {
 
 /// Runs the mesh approach on `tree` (see `bench::volume::oracle_tree`)
 /// with `segments` circular segments, casting the primary rays of `camera`
-/// at `size` (width, height; the best of `runs` casts). The scripts are written into `dir`.
+/// at `size` (width, height) `runs` times and keeping the best cast. Each
+/// cast alternates with a call of `beside`, the order flipping every round
+/// (`beside` first in the second, fourth, …), so that what `beside` times
+/// runs through the same spells of the machine's speed as the casts.
+/// `beside` is not called when the scene fails in the script. The scripts
+/// are written into `dir`.
 ///
 /// # Errors
 /// If the scripts cannot be written, Python fails, or its answer is not
 /// what the script promises; `Ok(Err(message))` when the script ran but
 /// this scene failed in it (for example out of memory).
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     dir: &Path,
     name: &str,
@@ -75,6 +82,7 @@ pub fn run(
     (w, h): (u32, u32),
     segments: u32,
     runs: u32,
+    mut beside: impl FnMut(),
 ) -> Result<std::result::Result<MeshRun, String>> {
     let io = |p: &Path| {
         let p = p.to_path_buf();
@@ -101,22 +109,74 @@ pub fn run(
         }],
     });
     let fail = |m: String| Error::Usage(format!("the mesh approach ({}): {m}", script.display()));
+    // Its stderr goes to a file: a pipe nobody reads could fill and stall it.
+    let err_path = dir.join("mesh_raycast.stderr");
+    let err_file = std::fs::File::create(&err_path).map_err(io(&err_path))?;
     let mut child = Command::new("python3")
         .arg(&script)
+        .arg("--interleave")
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+        .stderr(err_file)
         .spawn()
         .map_err(|e| fail(format!("cannot start python3: {e}")))?;
-    if let Some(mut stdin) = child.stdin.take() {
-        stdin.write_all(request.to_string().as_bytes()).map_err(|e| fail(e.to_string()))?;
-    }
-    let out = child.wait_with_output().map_err(|e| fail(e.to_string()))?;
-    let answer: Option<Value> = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).ok();
-    let Some(answer) = answer.filter(|_| out.status.success()) else {
-        let err = String::from_utf8_lossy(&out.stderr);
-        return Err(fail(format!("python3 failed ({}): {}", out.status, super::process::tail(&err, 5))));
+    let talk = (child.stdin.take(), child.stdout.take().map(BufReader::new));
+    let (Some(mut stdin), Some(mut stdout)) = talk else {
+        return Err(fail("python3's stdin and stdout are not piped".into()));
     };
+    // A broken exchange ends with the script's own account of why, when it
+    // has one (it died, or refused a line).
+    let broken = |what: String, child: &mut std::process::Child| {
+        let status = child.wait().map_or_else(|e| e.to_string(), |s| s.to_string());
+        let err = std::fs::read_to_string(&err_path).unwrap_or_default();
+        fail(format!("{what} (python3: {status}): {}", super::process::tail(&err, 5)))
+    };
+    let line = |stdout: &mut BufReader<std::process::ChildStdout>| -> std::result::Result<Value, String> {
+        let mut text = String::new();
+        match stdout.read_line(&mut text) {
+            Ok(0) => Err("its output ended".to_owned()),
+            Ok(_) => {
+                serde_json::from_str(&text).map_err(|e| format!("a line of its output is not JSON ({e})"))
+            }
+            Err(e) => Err(format!("reading its output: {e}")),
+        }
+    };
+    let say = |stdin: &mut std::process::ChildStdin, text: &str| -> std::result::Result<(), String> {
+        writeln!(stdin, "{text}").and_then(|()| stdin.flush()).map_err(|e| format!("writing to it: {e}"))
+    };
+    let exchange = (|| -> std::result::Result<Value, String> {
+        say(&mut stdin, &request.to_string())?;
+        let first = line(&mut stdout)?;
+        if first.get("ready") != Some(&Value::Bool(true)) {
+            // The scene failed before it was built: that is the answer.
+            return Ok(first);
+        }
+        for round in 0..runs.max(1) {
+            let beside_first = round % 2 == 1;
+            if beside_first {
+                beside();
+            }
+            say(&mut stdin, "cast")?;
+            let cast = line(&mut stdout)?;
+            if cast.get("cast_s").and_then(Value::as_f64).is_none() {
+                return Err(format!("it answered `cast` with {cast}"));
+            }
+            if !beside_first {
+                beside();
+            }
+        }
+        say(&mut stdin, "done")?;
+        line(&mut stdout)
+    })();
+    drop(stdin);
+    let answer = match exchange {
+        Ok(answer) => answer,
+        Err(what) => return Err(broken(what, &mut child)),
+    };
+    let status = child.wait().map_err(|e| fail(e.to_string()))?;
+    if !status.success() {
+        return Err(broken(format!("it exited with {status}"), &mut child));
+    }
     parse_answer(&answer).map_err(fail)
 }
 
