@@ -558,15 +558,23 @@ fn side_by_side(exe: &Path, scene: &Prepared, dir: &Path, opts: &Options) -> Res
 /// two renderers have one core each.
 fn one_core(exe: &Path, scene: &Prepared, dir: &Path, core: usize, opts: &Options) -> Result<SideRow> {
     let size = (opts.width, opts.height);
-    let (mut raycsg, mut pov) = (Vec::new(), Vec::new());
+    let (mut raycsg, mut pov, mut pov_done) = (Vec::new(), Vec::new(), false);
     for round in 1..=opts.one_core {
         progress(&format!("{}, 1 thread, both on core {core}, round {round}/{}", scene.name, opts.one_core));
         let pov_first = round % 2 == 0;
         for turn in 0..2 {
             if (turn == 0) == pov_first {
-                // A capped run leaves the rest to the runs before it.
-                if let Some(t) = run_pov(scene, dir, 1, size, opts.pov_cap, Some(core))? {
-                    pov.push(t);
+                // As in the rounds: after a run over the cap or past
+                // --pov-slow, the runs before it stand for POV-Ray.
+                if pov_done {
+                    continue;
+                }
+                match run_pov(scene, dir, 1, size, opts.pov_cap, Some(core))? {
+                    None => pov_done = true,
+                    Some(t) => {
+                        pov_done = t.wall > opts.pov_slow.as_secs_f64();
+                        pov.push(t);
+                    }
                 }
             } else {
                 raycsg.push(run_raycsg(exe, scene, dir, 1, size, Some(core))?);
@@ -1073,22 +1081,15 @@ fn targets(
             got.as_deref().unwrap_or("not measured (no POV-Ray)")
         );
     }
-    for r in side_rows.iter().filter(|r| r.scene == SceneName::Bench1) {
-        if let (Some(rc), Some(pov)) = (medians(&r.raycsg), medians(&r.pov)) {
-            let _ = writeln!(
-                s,
-                "  bench1 at 1 thread, side by side, POV-Ray trace / raycsg trace >= 3: {}x",
-                ratio(pov.trace, rc.trace)
-            );
-        }
-    }
-    for r in pinned_rows.iter().filter(|r| r.scene == SceneName::Bench1) {
-        if let (Some(rc), Some(pov)) = (medians(&r.raycsg), medians(&r.pov)) {
-            let _ = writeln!(
-                s,
-                "  bench1 at 1 thread, one core each, POV-Ray trace / raycsg trace >= 3: {}x",
-                ratio(pov.trace, rc.trace)
-            );
+    for (how, rows) in [("side by side", side_rows), ("one core each", pinned_rows)] {
+        for r in rows.iter().filter(|r| r.scene == SceneName::Bench1) {
+            if let (Some(rc), Some(pov)) = (medians(&r.raycsg), medians(&r.pov)) {
+                let _ = writeln!(
+                    s,
+                    "  bench1 at 1 thread, {how}, POV-Ray trace / raycsg trace >= 3: {}x",
+                    ratio(pov.trace, rc.trace)
+                );
+            }
         }
     }
     let spheres = sphere_rows(rows);
