@@ -230,7 +230,7 @@ pub fn run(opts: &Options, out: &mut dyn Write) -> Result<()> {
         let pov = pov_version.is_ok();
         warm_up(&exe, &scene, &dir.0, pov, opts)?;
         for &threads in &opts.threads {
-            rows.push(measure(&exe, &scene, &dir.0, threads, pov, opts)?);
+            rows.push(measure(&exe, &scene, &dir.0, threads, pov, opts.rounds, None, opts)?);
         }
         let one = rows.iter().rev().take(opts.threads.len()).find(|r| r.threads == 1);
         if pov && !opts.side_by_side.is_zero() {
@@ -449,26 +449,34 @@ fn warm_up(exe: &Path, scene: &Prepared, dir: &Path, pov: bool, opts: &Options) 
     Ok(())
 }
 
+/// `rounds` rounds of both renderers (POV-Ray if `pov`) at `threads`,
+/// alternated with the order flipping every round, each process on core
+/// `pin` alone if given. After a POV-Ray run over the cap or past
+/// `--pov-slow`, the runs before it stand for POV-Ray.
+#[allow(clippy::too_many_arguments)]
 fn measure(
     exe: &Path,
     scene: &Prepared,
     dir: &Path,
     threads: usize,
     pov: bool,
+    rounds: u32,
+    pin: Option<usize>,
     opts: &Options,
 ) -> Result<Row> {
     let size = (opts.width, opts.height);
     let mut raycsg = Vec::new();
     let (mut pov_runs, mut over_cap, mut pov_done) = (Vec::new(), false, !pov);
-    for round in 1..=opts.rounds {
-        progress(&format!("{}, {threads} thread(s), round {round}/{}", scene.name, opts.rounds));
+    let on = pin.map_or_else(String::new, |core| format!(", both on core {core}"));
+    for round in 1..=rounds {
+        progress(&format!("{}, {threads} thread(s){on}, round {round}/{rounds}", scene.name));
         let pov_first = round % 2 == 0;
         for turn in 0..2 {
             if (turn == 0) == pov_first {
                 if pov_done {
                     continue;
                 }
-                match run_pov(scene, dir, threads, size, opts.pov_cap, None)? {
+                match run_pov(scene, dir, threads, size, opts.pov_cap, pin)? {
                     None => (over_cap, pov_done) = (true, true),
                     Some(t) => {
                         pov_done = t.wall > opts.pov_slow.as_secs_f64();
@@ -476,7 +484,7 @@ fn measure(
                     }
                 }
             } else {
-                raycsg.push(run_raycsg(exe, scene, dir, threads, size, None)?);
+                raycsg.push(run_raycsg(exe, scene, dir, threads, size, pin)?);
             }
         }
     }
@@ -557,31 +565,12 @@ fn side_by_side(exe: &Path, scene: &Prepared, dir: &Path, opts: &Options) -> Res
 /// one-thread rounds have two cores at work to raycsg's one. Pinned, the
 /// two renderers have one core each.
 fn one_core(exe: &Path, scene: &Prepared, dir: &Path, core: usize, opts: &Options) -> Result<SideRow> {
-    let size = (opts.width, opts.height);
-    let (mut raycsg, mut pov, mut pov_done) = (Vec::new(), Vec::new(), false);
-    for round in 1..=opts.one_core {
-        progress(&format!("{}, 1 thread, both on core {core}, round {round}/{}", scene.name, opts.one_core));
-        let pov_first = round % 2 == 0;
-        for turn in 0..2 {
-            if (turn == 0) == pov_first {
-                // As in the rounds: after a run over the cap or past
-                // --pov-slow, the runs before it stand for POV-Ray.
-                if pov_done {
-                    continue;
-                }
-                match run_pov(scene, dir, 1, size, opts.pov_cap, Some(core))? {
-                    None => pov_done = true,
-                    Some(t) => {
-                        pov_done = t.wall > opts.pov_slow.as_secs_f64();
-                        pov.push(t);
-                    }
-                }
-            } else {
-                raycsg.push(run_raycsg(exe, scene, dir, 1, size, Some(core))?);
-            }
-        }
-    }
-    Ok(SideRow { scene: scene.name, raycsg, pov })
+    let row = measure(exe, scene, dir, 1, true, opts.one_core, Some(core), opts)?;
+    let pov = match row.pov {
+        Pov::Runs(v, _) => v,
+        Pov::Skipped => Vec::new(),
+    };
+    Ok(SideRow { scene: row.scene, raycsg: row.raycsg, pov })
 }
 
 /// raycsg's renders of the sphere unions `base` and `top` alternated for
